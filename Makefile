@@ -1,7 +1,7 @@
 # Reproducible research compendium: MEMS accelerometer signal analysis (Pınar 2017, re-derived).
 #
 #   make figures   set up .venv, verify the data, run every chapter with papermill, write figures/
-#   make test      set up .venv, lint, unit tests, nbval on every chapter, figure regression
+#   make test      set up .venv, lint, nbval on every chapter, unit tests, figure regression
 #   make lab       register the project's Jupyter kernel and open JupyterLab on notebooks/
 #   make data      verify data/ against its checksum manifest (re-extract the public recordings)
 #   make clean     delete everything generated (figures, stand-in data, executed copies, caches)
@@ -60,13 +60,20 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check imulib tests notebooks benchmarks
 	$(VENV)/bin/ruff format --check imulib tests benchmarks
 
+NBVAL := --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL)
+
+# The unit tests alone (the figure regression then executes the chapters itself).
 unit: $(STAMP) data
 	$(VENV)/bin/pytest tests
 
+# The chapters alone under nbval (their figures go to build/test/, see tests/conftest.py).
 nbval: $(STAMP) data
-	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL) -p no:cacheprovider $(NOTEBOOKS)
+	$(VENV)/bin/pytest $(NBVAL) -p no:cacheprovider $(NOTEBOOKS)
 
-test: lint unit nbval
+# One pytest session: nbval executes each chapter once, then the unit tests check that same
+# execution's figures (tests/test_figures.py) instead of running the chapters again.
+test: lint $(STAMP) data
+	$(VENV)/bin/pytest $(NBVAL) $(NOTEBOOKS) tests
 
 # Speed and memory against filterpy and allantools (not a test): benchmarks/results.json.
 bench: $(STAMP)

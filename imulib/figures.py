@@ -5,16 +5,19 @@
 table is generated from it (``python -m imulib.figures readme``), and the tests
 check that the two agree.
 
-``figures/MANIFEST.sha256`` holds the SHA-256 of every committed PNG. nbval does not
-compare images, so the figure-regression test regenerates the figures and compares
-them with this manifest. After an intended change of a figure, refresh it with
-``make manifest`` and commit both.
+``figures/MANIFEST.sha256`` holds the SHA-256 of every committed PNG: on a clean
+checkout, ``figures/`` must match it byte for byte (:func:`check`). nbval does not compare
+images, so the figure regression compares regenerated figures with the committed ones *as
+images* (:func:`compare`): equal within :data:`imulib.plotting.RMS_TOLERANCE` passes, a figure
+that really changed fails with its name and RMS. After an intended change of a figure,
+refresh the manifest with ``make manifest`` and commit both.
 
 Command line::
 
-    python -m imulib.figures readme     # rewrite the README's figure table from FIGURES.csv
-    python -m imulib.figures manifest   # rewrite figures/MANIFEST.sha256 from figures/*.png
-    python -m imulib.figures check      # compare figures/*.png with the manifest
+    python -m imulib.figures readme        # rewrite the README's figure table from FIGURES.csv
+    python -m imulib.figures manifest      # rewrite figures/MANIFEST.sha256 from figures/*.png
+    python -m imulib.figures check         # compare figures/*.png with the manifest (bytes)
+    python -m imulib.figures compare DIR   # compare DIR/*.png with figures/ (RMS, tolerance)
 """
 
 from __future__ import annotations
@@ -25,8 +28,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .datasets import read_manifest, sha256_of
+from .plotting import RMS_TOLERANCE, image_rms
 
-__all__ = ["FIGURES_DIR", "STATUSES", "FigureEntry", "read_map", "readme_table", "check"]
+__all__ = [
+    "FIGURES_DIR",
+    "STATUSES",
+    "FigureEntry",
+    "read_map",
+    "readme_table",
+    "check",
+    "compare",
+]
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES_DIR = ROOT / "figures"
@@ -127,8 +139,42 @@ def check(figures_dir: Path = FIGURES_DIR, manifest: Path = MANIFEST) -> list[st
     return problems
 
 
+def compare(
+    actual_dir: Path, expected_dir: Path = FIGURES_DIR, *, tolerance: float = RMS_TOLERANCE
+) -> list[str]:
+    """Figures of ``actual_dir`` that differ *as images* from those of ``expected_dir``.
+
+    Parameters
+    ----------
+    actual_dir : path-like
+        Regenerated figures.
+    expected_dir : path-like
+        The reference (default: the committed ``figures/``).
+    tolerance : float
+        Largest RMS pixel difference, grey levels 0–255, that still counts as equal.
+
+    Returns
+    -------
+    list of str
+        One line per problem (empty: every figure equal within ``tolerance``):
+        ``missing NAME``, ``new NAME``, or ``changed NAME: RMS r > tolerance``.
+    """
+    actual = {p.name: p for p in Path(actual_dir).glob("*.png")}
+    expected = {p.name: p for p in Path(expected_dir).glob("*.png")}
+    problems = [f"missing  {n}" for n in sorted(set(expected) - set(actual))]
+    problems += [f"new      {n}" for n in sorted(set(actual) - set(expected))]
+    for name in sorted(set(actual) & set(expected)):
+        a, b = expected[name].read_bytes(), actual[name].read_bytes()
+        rms = 0.0 if a == b else image_rms(a, b)
+        if rms > tolerance:
+            size = " (image size changed)" if rms == float("inf") else ""
+            problems.append(f"changed  {name}: RMS {rms:.3f} > {tolerance}{size}")
+    return problems
+
+
 def _main(argv=None) -> int:
-    command = (argv or sys.argv[1:] or ["check"])[0]
+    argv = argv or sys.argv[1:] or ["check"]
+    command = argv[0]
     if command == "readme":
         write_readme()
     elif command == "manifest":
@@ -141,6 +187,13 @@ def _main(argv=None) -> int:
             print("figures differ from figures/MANIFEST.sha256; if intended: make manifest")
             return 1
         print(f"figures: {len(list(FIGURES_DIR.glob('*.png')))} files match the manifest")
+    elif command == "compare" and len(argv) == 2:
+        problems = compare(Path(argv[1]))
+        for p in problems:
+            print(p)
+        if problems:
+            return 1
+        print(f"figures: every figure of {argv[1]} equals figures/ within RMS {RMS_TOLERANCE}")
     else:
         print(__doc__)
         return 2

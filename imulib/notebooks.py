@@ -7,6 +7,16 @@ version) has been stripped, so that a rerun on a clean checkout leaves ``git sta
 clean. The run stops at the first failing notebook with a message that names the
 notebook and the cell; the failed copy is kept under ``build/executed/`` to inspect.
 
+On another CPU the figures can differ from the committed ones in the last bits (see
+:mod:`imulib.plotting`). :func:`imulib.plotting.save_figure` then keeps the committed PNG,
+and :func:`run` does the same for the images embedded in the notebook: an image that
+equals the committed one within :data:`imulib.plotting.RMS_TOLERANCE` keeps its committed
+bytes. After the run, the command line lists every figure that really changed, with its RMS.
+
+The kernels talk to the runner over IPC sockets, not TCP (so ipykernel has no reason to warn
+about unencrypted TCP), and what a kernel process prints outside the notebook (shutdown
+chatter) goes to ``build/executed/<chapter>.kernel.log``, shown only if the chapter fails.
+
 Command line::
 
     python -m imulib.notebooks run notebooks/01-sensor.ipynb [...]
@@ -17,14 +27,28 @@ from __future__ import annotations
 
 import argparse
 import ast
+import json
 import os
+import shutil
 import sys
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import nbformat
+from jupyter_client.manager import AsyncKernelManager
 
-__all__ = ["KERNEL_NAME", "NotebookFailed", "prefer_own_kernel", "run", "strip_run_metadata"]
+from .plotting import RMS_TOLERANCE, image_rms
+
+__all__ = [
+    "KERNEL_NAME",
+    "NotebookFailed",
+    "figure_report",
+    "keep_committed_images",
+    "prefer_own_kernel",
+    "run",
+    "strip_run_metadata",
+]
 
 #: The Jupyter kernel the chapters name in their metadata (``make lab`` registers it).
 KERNEL_NAME = "imulib"
@@ -85,6 +109,60 @@ def _merge_streams(outputs):
     return merged
 
 
+class _QuietKernelManager(AsyncKernelManager):
+    """A kernel on IPC sockets in a private folder, its process output written to a log."""
+
+    output_log: Path | None = None  # set on the class by :func:`run`, one per chapter
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._socket_dir = tempfile.mkdtemp(prefix="imulib-kernel-")  # short: sockets ≤ 107 B
+        self.transport = "ipc"
+        self.ip = os.path.join(self._socket_dir, "k")
+
+    async def _async_launch_kernel(self, kernel_cmd, **kw):
+        log = open(self.output_log or os.devnull, "ab")  # noqa: SIM115 (the kernel owns it)
+        kw.setdefault("stdout", log)
+        kw.setdefault("stderr", log)
+        try:
+            await super()._async_launch_kernel(kernel_cmd, **kw)
+        finally:
+            log.close()  # the child has its own copy of the descriptor
+
+    async def _async_cleanup_resources(self, restart: bool = False) -> None:
+        await super()._async_cleanup_resources(restart=restart)
+        if not restart:
+            shutil.rmtree(self._socket_dir, ignore_errors=True)
+
+
+def keep_committed_images(executed, committed, tolerance: float = RMS_TOLERANCE) -> int:
+    """Put the committed bytes back into every image that equals them within ``tolerance``.
+
+    Cells are matched by position and source, outputs by position; an image whose cell
+    changed, or whose pixels differ by more than ``tolerance`` (RMS, grey levels), keeps its
+    new bytes.
+
+    Returns
+    -------
+    int
+        Number of images whose bytes differed and were restored.
+    """
+    import base64
+
+    restored = 0
+    for new_cell, old_cell in zip(executed.cells, committed.cells, strict=False):
+        if new_cell.cell_type != "code" or new_cell.source != old_cell.source:
+            continue
+        for new, old in zip(new_cell.outputs, old_cell.get("outputs", []), strict=False):
+            a, b = new.get("data", {}).get("image/png"), old.get("data", {}).get("image/png")
+            if a is None or b is None or a == b:
+                continue
+            if image_rms(base64.b64decode(b), base64.b64decode(a)) <= tolerance:
+                new["data"]["image/png"] = b
+                restored += 1
+    return restored
+
+
 def run(
     notebook,
     *,
@@ -119,12 +197,16 @@ def run(
     output = notebook if output is None else Path(output).resolve()
     BUILD_DIR.mkdir(parents=True, exist_ok=True)
     scratch = BUILD_DIR / notebook.name
+    kernel_log = scratch.with_suffix(".kernel.log")
+    kernel_log.unlink(missing_ok=True)
+    _QuietKernelManager.output_log = kernel_log
     try:
         papermill.execute_notebook(
             str(notebook),
             str(scratch),
             parameters=parameters or {},
             kernel_name=kernel_name,
+            kernel_manager_class=_QuietKernelManager,
             cwd=str(notebook.parent),
             progress_bar=False,
             log_output=False,
@@ -133,13 +215,48 @@ def run(
     except PapermillExecutionError as e:
         raise NotebookFailed(
             f"{notebook.name}: cell {e.cell_index} (execution count {e.exec_count}) "
-            f"raised {e.ename}: {e.evalue}\n  failed copy: {scratch}"
+            f"raised {e.ename}: {e.evalue}\n  failed copy: {scratch}{_tail(kernel_log)}"
         ) from None
+    except Exception as e:  # the kernel died or did not start: its own output says why
+        raise NotebookFailed(f"{notebook.name}: {type(e).__name__}: {e}{_tail(kernel_log)}") from e
     nb = strip_run_metadata(nbformat.read(scratch, as_version=4))
+    if output.is_file():
+        keep_committed_images(nb, nbformat.read(output, as_version=4))
     output.parent.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, output)
     scratch.unlink()
+    kernel_log.unlink(missing_ok=True)
     return output
+
+
+def _tail(log: Path, lines: int = 20) -> str:
+    if not log.is_file() or not log.stat().st_size:
+        return ""
+    text = log.read_text(errors="replace").splitlines()[-lines:]
+    return f"\n  kernel output ({log}):\n    " + "\n    ".join(text)
+
+
+def figure_report(log: Path) -> list[str]:
+    """Summarise a figure log (``IMULIB_FIGURE_LOG``): one line per figure that really
+    changed or is new, and a count of those kept within the tolerance."""
+    if not log.is_file():
+        return []
+    events = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
+    lines = [
+        f"changed  {e['file']}: RMS {e['rms']:.3f} > {RMS_TOLERANCE} (grey levels)"
+        for e in events
+        if e["status"] == "written"
+    ]
+    lines += [f"new      {e['file']}" for e in events if e["status"] == "new"]
+    kept = [e for e in events if e["status"] == "kept"]
+    if kept:
+        worst = max(kept, key=lambda e: e["rms"])
+        lines.append(
+            f"kept     {len(kept)} figure(s) whose pixels differ from the file there by at "
+            f"most RMS {worst['rms']:.4f} ({worst['file']}) <= {RMS_TOLERANCE}: another CPU's "
+            "last bits, not a change"
+        )
+    return lines
 
 
 def _parse_value(text: str):
@@ -171,6 +288,17 @@ def _main(argv=None) -> int:
     )  # fmt: skip
     args = parser.parse_args(argv)
     parameters = {name: _parse_value(value) for name, value in args.parameter}
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    log = BUILD_DIR / "figures.jsonl"
+    log.unlink(missing_ok=True)
+    os.environ.setdefault("IMULIB_FIGURE_LOG", str(log))  # inherited by every kernel
+    status = _run_all(args, parameters)
+    for line in figure_report(Path(os.environ["IMULIB_FIGURE_LOG"])):
+        print(line)
+    return status
+
+
+def _run_all(args, parameters) -> int:
     if args.jobs <= 1:  # one after the other, stopping at the first failure
         for nb in args.notebooks:
             try:

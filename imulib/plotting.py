@@ -1,22 +1,63 @@
-"""Figure style and saving: one look for every chapter, byte-identical files.
+"""Figure style and saving: one look for every chapter, reproducible files.
 
 A figure is saved under ``figures/`` with the thesis figure number in its name
 (``fig-5.13.png`` is "Şekil 5.13"), with a corner label saying how it was made:
 ``real`` (a public recording), ``simulated`` (the stand-in built from the thesis's
 error model) or ``theory``. PNG metadata that would change from run to run or machine
 to machine (the Matplotlib version string) is stripped, so ``make figures`` twice gives
-the same bytes.
+the same bytes on one machine.
+
+Across machines the *pixels* can differ in the last bits: NumPy chooses its SIMD kernels
+(SSE, AVX2, AVX-512, NEON) by CPU at run time, and their sums differ in the last ulps, which
+can move an antialiased edge by one grey level. So a figure is compared as an image, by the
+RMS difference of its pixels (the convention of ``matplotlib.testing.compare`` and
+pytest-mpl), and :func:`save_figure` keeps the file already there when the new rendering
+equals it within :data:`RMS_TOLERANCE`: on a clean checkout ``make figures`` then leaves the
+committed bytes in place on any CPU, and still rewrites a figure that really changed.
+
+Environment variables (set by the runner and the tests, not needed by a reader):
+
+``IMULIB_FIGURES_DIR``
+    where figures go when a chapter's ``figures_dir`` is ``None`` (default: ``figures/``).
+``IMULIB_FIGURE_LOG``
+    a file to which :func:`save_figure` appends one JSON line per figure saved: its name,
+    what happened (``new``, ``identical``, ``kept``, ``written``) and the RMS difference.
+``IMULIB_FIGURE_NUDGE``
+    a relative size, e.g. ``1e-6``: before saving, every plotted y value is multiplied by
+    ``1 + nudge·u`` with ``u`` a seeded uniform draw in [−1, 1]. The tests use it to make the
+    figures differ from the committed run below a pixel, as another CPU does, on any machine.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+import json
 import os
 from pathlib import Path
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
+import numpy as np
 
-__all__ = ["STYLE", "use_style", "save_figure", "label_provenance", "PROVENANCE"]
+__all__ = [
+    "STYLE",
+    "use_style",
+    "save_figure",
+    "label_provenance",
+    "PROVENANCE",
+    "RMS_TOLERANCE",
+    "image_rms",
+]
+
+#: Largest RMS pixel difference (0–255 grey levels, over every pixel and RGB channel) at which
+#: two renderings of a figure count as the same figure. Measured on this compendium's figures:
+#: NumPy's AVX-512 kernels against its AVX2 ones change ch02-bias-instability.png by RMS 0.005
+#: (21 pixels, one grey level each); a changed tick-label digit is about 2, one line of a plot
+#: moved by one pixel or drawn in another colour 4–14. 0.25 sits 50× above the first and 8×
+#: below the smallest real change. (pytest-mpl's default, 2, is meant for different FreeType
+#: builds; the pinned Matplotlib wheels bundle one FreeType, so we can be much stricter.)
+RMS_TOLERANCE = 0.25
 
 #: rcParams shared by every chapter. DejaVu Sans ships with Matplotlib, so text renders
 #: the same on every machine; Turkish letters (ş, ğ, ı) are in it.
@@ -65,8 +106,70 @@ def label_provenance(fig, provenance: str) -> None:
     )
 
 
+def _load_rgb(png) -> np.ndarray:
+    from PIL import Image  # Matplotlib's own dependency
+
+    source = io.BytesIO(png) if isinstance(png, bytes) else png
+    with Image.open(source) as im:
+        return np.asarray(im.convert("RGB"), dtype=np.int16)
+
+
+def image_rms(expected, actual) -> float:
+    """RMS difference of two PNG images, in grey levels (0–255), over pixels and channels.
+
+    The measure of ``matplotlib.testing.compare.calculate_rms`` (and pytest-mpl).
+
+    Parameters
+    ----------
+    expected, actual : bytes or path-like
+        PNG files or their bytes.
+
+    Returns
+    -------
+    float
+        0 for identical pixels; ``inf`` if the sizes differ.
+
+    Examples
+    --------
+    >>> import matplotlib.pyplot as plt
+    >>> fig, ax = plt.subplots(figsize=(1, 1), dpi=50)
+    >>> png = io.BytesIO(); fig.savefig(png, format="png"); plt.close(fig)
+    >>> image_rms(png.getvalue(), png.getvalue())
+    0.0
+    """
+    a, b = _load_rgb(expected), _load_rgb(actual)
+    if a.shape != b.shape:
+        return float("inf")
+    return float(np.sqrt(np.mean((a - b).astype(np.float64) ** 2)))
+
+
+def _nudge(fig, relative: float, name: str) -> None:
+    """Multiply every plotted y value by ``1 + relative·u``, u seeded uniform in [−1, 1]."""
+    rng = np.random.default_rng(int.from_bytes(hashlib.sha256(name.encode()).digest()[:8]))
+    for ax in fig.axes:
+        for line in ax.lines:
+            y = np.asarray(line.get_ydata(), dtype=float)
+            line.set_ydata(y * (1 + relative * rng.uniform(-1, 1, y.shape)))
+        for coll in ax.collections:  # fill_between bands, scatter markers' paths
+            for path in coll.get_paths():
+                v = path.vertices
+                if v.flags.writeable:
+                    v[:, 1] = v[:, 1] * (1 + relative * rng.uniform(-1, 1, len(v)))
+
+
+def _log(event: dict) -> None:
+    log = os.environ.get("IMULIB_FIGURE_LOG")
+    if log:
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(event) + "\n")
+
+
 def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = None) -> Path:
     """Save ``fig`` as ``<figures_dir>/<name>.png`` with reproducible bytes.
+
+    If the file exists and the new rendering equals it within :data:`RMS_TOLERANCE`, the
+    file is left as it is (see the module docstring: another CPU's last bits must not
+    rewrite a committed figure); otherwise it is replaced.
 
     Parameters
     ----------
@@ -74,7 +177,7 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
     name : str
         File stem, by thesis figure number: ``"fig-5.13"``; extra figures ``"ch01-…"``.
     figures_dir : path-like, optional
-        Output folder (created if needed). Default: the environment variable
+        Output folder (created if needed). Default (``None``): the environment variable
         ``IMULIB_FIGURES_DIR`` if set, else ``figures/`` of the compendium.
     provenance : str, optional
         A key of :data:`PROVENANCE`, written into the figure corner.
@@ -82,18 +185,33 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
     Returns
     -------
     pathlib.Path
-        The file written.
+        The figure's file.
     """
     if figures_dir is None:
         default = Path(__file__).resolve().parents[1] / "figures"
-        figures_dir = os.environ.get("IMULIB_FIGURES_DIR", default)
+        figures_dir = os.environ.get("IMULIB_FIGURES_DIR") or default
     out = Path(figures_dir)
     out.mkdir(parents=True, exist_ok=True)
     if provenance is not None:
         label_provenance(fig, provenance)
+    nudge = float(os.environ.get("IMULIB_FIGURE_NUDGE") or 0)
+    if nudge:
+        _nudge(fig, nudge, name)
     target = out / f"{name}.png"
+    buffer = io.BytesIO()
     # No Software/creation-time chunks: the bytes depend only on the pixels.
-    fig.savefig(target, format="png", metadata={"Software": None})
+    fig.savefig(buffer, format="png", metadata={"Software": None})
+    png = buffer.getvalue()
+    status, rms = "new", None
+    if target.is_file():
+        old = target.read_bytes()
+        rms = 0.0 if old == png else image_rms(old, png)
+        status = "identical" if old == png else "kept" if rms <= RMS_TOLERANCE else "written"
+    if status in ("new", "written"):
+        partial = target.with_name(f".{target.name}.partial")
+        partial.write_bytes(png)
+        partial.replace(target)  # atomic: an interrupted run leaves the old file or the new
+    _log({"file": target.name, "dir": str(out.resolve()), "status": status, "rms": rms})
     return target
 
 

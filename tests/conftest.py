@@ -1,9 +1,49 @@
-"""Shared test set-up: a headless Matplotlib backend, and this environment's Jupyter kernel."""
+"""Shared test set-up: a headless Matplotlib backend, this environment's Jupyter kernel, and
+the one execution of the chapters that ``make test`` checks.
+
+``make test`` runs nbval on every chapter and these tests in one pytest session, chapters
+first. nbval executes each chapter once; while it does, the chapters save their figures into
+``build/test/figures/`` (seeded with a copy of the committed figures, so that
+:func:`imulib.plotting.save_figure` decides, as on a user's machine, whether to keep each
+committed file), log every save to ``build/test/figures.jsonl``, and nudge every plotted value
+by a relative 1e-12 (some 4,500 ulps: the size of the rounding differences that another CPU's
+SIMD kernels leave in a long computation), so that the floats differ from the committed run
+on any machine.
+``tests/test_figures.py`` then checks that single execution's figures.
+"""
 
 import os
+import shutil
+from pathlib import Path
+
+import matplotlib
 
 from imulib.notebooks import prefer_own_kernel
 
-os.environ.setdefault("MPLBACKEND", "Agg")
+ROOT = Path(__file__).resolve().parents[1]
+#: Where the chapters executed by nbval in this session put their figures and their log.
+TEST_RUN_DIR = ROOT / "build" / "test"
+#: The relative perturbation of every plotted value during the test run (see above). Measured:
+#: 1e-12 changes the bytes of about half the figures (RMS ≤ 0.03 grey levels); 1e-9 already
+#: re-simplifies the flat dotted gain curve of Fig. 5.28 (RMS 6.4), far beyond any CPU's bits.
+FIGURE_NUDGE = 1e-12
+
+# Headless plots in this process only: the kernels nbval starts must keep their inline backend
+# (an exported MPLBACKEND would reach them, and change both their outputs and their figures).
+matplotlib.use("Agg")
 # nbval, papermill and the Jupyter-server test must run the chapters in this environment.
 prefer_own_kernel()
+
+
+def pytest_configure(config):
+    if not getattr(config.option, "nbval", False):
+        return
+    figures = TEST_RUN_DIR / "figures"
+    shutil.rmtree(TEST_RUN_DIR, ignore_errors=True)
+    figures.mkdir(parents=True)
+    for png in (ROOT / "figures").glob("*.png"):
+        shutil.copy2(png, figures / png.name)
+    # Inherited by the kernels nbval starts.
+    os.environ["IMULIB_FIGURES_DIR"] = str(figures)
+    os.environ["IMULIB_FIGURE_LOG"] = str(TEST_RUN_DIR / "figures.jsonl")
+    os.environ["IMULIB_FIGURE_NUDGE"] = repr(FIGURE_NUDGE)

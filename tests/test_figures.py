@@ -1,11 +1,20 @@
 """The figure map and the figure regression check (nbval does not compare images)."""
 
+import json
+import os
 import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import nbformat
+import numpy as np
 import pytest
+from conftest import FIGURE_NUDGE, TEST_RUN_DIR
 
-from imulib import figures, notebooks
+from imulib import figures, notebooks, plotting
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
@@ -53,18 +62,183 @@ def test_committed_figures_match_the_manifest():
     assert figures.check() == []
 
 
-@pytest.fixture(scope="module")
-def regenerated(tmp_path_factory):
-    """Every chapter re-executed with papermill, figures written to a scratch folder."""
-    out = tmp_path_factory.mktemp("figures")
-    executed = tmp_path_factory.mktemp("executed")
-    for nb in CHAPTERS:
-        notebooks.run(nb, parameters={"figures_dir": str(out)}, output=executed / nb.name)
-    return out
+def _chapters_run_by_nbval(session) -> set[str]:
+    return {
+        Path(str(item.fspath)).name
+        for item in session.items
+        if type(item).__module__.startswith("nbval")
+    }
 
 
-def test_regenerated_figures_are_byte_identical(regenerated):
-    # Same pinned Matplotlib/FreeType (wheels bundle FreeType), Agg, seeded data and no PNG
-    # metadata: the bytes hold across runs and machines of this kind. If they ever cannot,
-    # compare the arrays behind each figure instead and say so here.
-    assert figures.check(regenerated, figures.MANIFEST) == []
+@pytest.fixture(scope="session")
+def regenerated(request, tmp_path_factory):
+    """The figures of this session's one execution of the chapters, and its save log.
+
+    Under ``make test`` nbval has just executed every chapter (tests/conftest.py points their
+    figures at ``build/test/``, seeded with the committed figures, and nudges the plotted
+    values). Run alone (``pytest tests/test_figures.py``), the chapters are executed here, the
+    same way, with papermill.
+    """
+    if _chapters_run_by_nbval(request.session) >= {nb.name for nb in CHAPTERS}:
+        assert request.session.testsfailed == 0, "a chapter failed under nbval: see above"
+        return TEST_RUN_DIR / "figures", TEST_RUN_DIR / "figures.jsonl"
+    run_dir = tmp_path_factory.mktemp("figure-run")
+    out, log = run_dir / "figures", run_dir / "figures.jsonl"
+    shutil.copytree(figures.FIGURES_DIR, out, ignore=shutil.ignore_patterns("*.csv", "*.sha256"))
+    env = {"IMULIB_FIGURE_LOG": str(log), "IMULIB_FIGURE_NUDGE": repr(FIGURE_NUDGE)}
+    with pytest.MonkeyPatch.context() as mp:
+        for key, value in env.items():
+            mp.setenv(key, value)
+        for nb in CHAPTERS:
+            notebooks.run(nb, parameters={"figures_dir": str(out)}, output=run_dir / nb.name)
+    return out, log
+
+
+def _events(log, figures_dir):
+    """The saves logged for ``figures_dir`` (other tests of the session log theirs too)."""
+    events = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
+    return [e for e in events if e["dir"] == str(Path(figures_dir).resolve())]
+
+
+def test_regenerated_figures_equal_the_committed_ones_as_images(regenerated):
+    out, _ = regenerated
+    # Fails naming each figure that really changed and its RMS (plotting.RMS_TOLERANCE).
+    assert figures.compare(out) == []
+
+
+def test_regenerated_figures_leave_the_committed_bytes_in_place(regenerated):
+    # What `make figures` does to a clean checkout on a CPU whose last bits differ: every
+    # figure saved is either byte-identical or kept, so `git status` stays clean.
+    out, log = regenerated
+    assert figures.check(out, figures.MANIFEST) == []
+    saved = {e["file"]: e for e in _events(log, out)}
+    assert set(saved) == set(figures.read_manifest(figures.MANIFEST)), "a figure was not saved"
+    changed = [f"{n}: {e['status']}, RMS {e['rms']}" for n, e in saved.items()
+               if e["status"] not in ("identical", "kept")]  # fmt: skip
+    assert changed == []
+
+
+def test_the_nudged_run_really_differed_from_the_committed_one(regenerated):
+    # The proof is only worth something if the floats did move the pixels: the nudge (conftest)
+    # moves antialiased edges by a fraction of a grey level, as NumPy's AVX-512 kernels do to
+    # ch02-bias-instability.png (RMS 0.005). A good share of the figures must have been kept
+    # (bytes differed, pixels within the tolerance), not just found identical.
+    out, log = regenerated
+    events = _events(log, out)
+    kept = [e for e in events if e["status"] == "kept"]
+    # Measured: 13 of the 64 figures kept, up to RMS 0.03.
+    assert len(kept) >= 5, f"only {len(kept)} of {len(events)} figures differed"
+    assert 0 < max(e["rms"] for e in kept) <= plotting.RMS_TOLERANCE
+
+
+def _recolour(png: Path, out: Path, rgb_from, rgb_to) -> int:
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(png).convert("RGB")).copy()
+    mask = np.abs(pixels.astype(int) - rgb_from).sum(axis=2) < 60
+    pixels[mask] = rgb_to
+    Image.fromarray(pixels).save(out)
+    return int(mask.sum())
+
+
+def test_a_changed_line_colour_fails_naming_the_figure_and_its_rms(tmp_path):
+    # Matplotlib's first colour (C0, #1f77b4) redrawn as C3 (#d62728) in one committed figure.
+    shutil.copytree(figures.FIGURES_DIR, tmp_path, dirs_exist_ok=True)
+    assert _recolour(figures.FIGURES_DIR / "fig-5.1.png", tmp_path / "fig-5.1.png",
+                     (31, 119, 180), (214, 39, 40)) > 100  # fmt: skip
+    problems = figures.compare(tmp_path)
+    assert len(problems) == 1
+    name, rms = re.fullmatch(r"changed  (\S+): RMS ([\d.]+) > 0.25", problems[0]).groups()
+    assert name == "fig-5.1.png" and float(rms) > 4 * plotting.RMS_TOLERANCE
+
+
+def _line_figure(offset_px: float = 0.0, colour: str = "C0"):
+    fig, ax = plt.subplots(figsize=(4, 3), dpi=100)
+    x = np.linspace(0, 1, 200)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(-1.5, 1.5)
+    fig.canvas.draw()
+    per_px = 3.0 / ax.get_window_extent().height  # data units per pixel on the y axis
+    ax.plot(x, np.sin(6 * x) + offset_px * per_px, color=colour)
+    return fig
+
+
+@pytest.mark.parametrize(
+    ("change", "kwargs"),
+    [("a line moved by one pixel", {"offset_px": 1.0}), ("a changed colour", {"colour": "C1"})],
+)
+def test_save_figure_rewrites_a_figure_that_really_changed(tmp_path, monkeypatch, change, kwargs):
+    log = tmp_path / "log.jsonl"
+    monkeypatch.setenv("IMULIB_FIGURE_LOG", str(log))
+    monkeypatch.delenv("IMULIB_FIGURE_NUDGE", raising=False)
+    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    committed = first.read_bytes()
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path)  # a rerun: the same bytes
+    # A single smooth line needs a larger nudge than a chapter figure to move any pixel.
+    monkeypatch.setenv("IMULIB_FIGURE_NUDGE", "1e-5")  # below a pixel: kept
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    assert first.read_bytes() == committed
+    monkeypatch.delenv("IMULIB_FIGURE_NUDGE")
+    plotting.save_figure(_line_figure(**kwargs), "fig-x", tmp_path)
+    assert first.read_bytes() != committed, change
+    statuses = [(e["status"], e["rms"]) for e in _events(log, tmp_path)]
+    assert [s for s, _ in statuses] == ["new", "identical", "kept", "written"]
+    assert statuses[2][1] <= plotting.RMS_TOLERANCE < statuses[3][1]
+    plt.close("all")
+
+
+def test_image_rms_is_matplotlibs_measure(tmp_path):
+    # matplotlib.testing.compare.calculate_rms is the reference implementation of the measure.
+    from matplotlib.testing.compare import calculate_rms
+    from PIL import Image
+
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    plotting.save_figure(_line_figure(), "a", tmp_path)
+    plotting.save_figure(_line_figure(offset_px=0.5, colour="C2"), "b", tmp_path)
+    arrays = [np.asarray(Image.open(p).convert("RGB")).astype(float) for p in (a, b)]
+    assert plotting.image_rms(a, b) == pytest.approx(calculate_rms(*arrays), rel=1e-12)
+    assert plotting.image_rms(a, a) == 0.0
+    plt.close("all")
+
+
+def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
+    """`imulib.notebooks run` on a small chapter: a rerun with nudged floats leaves the figure
+    file *and* the image embedded in the notebook byte-identical; a real change (another
+    colour) rewrites both and is reported with its RMS."""
+    source = (
+        "import matplotlib.pyplot as plt, numpy as np\n"
+        "from imulib import plotting\n"
+        "fig, ax = plt.subplots(figsize=(4, 3), dpi=100)\n"
+        "x = np.linspace(0, 1, 200)\n"
+        "ax.plot(x, np.sin(6 * x), color=colour)\n"
+        "plotting.save_figure(fig, 'fig-x', figures_dir)"
+    )
+    cells = [
+        nbformat.v4.new_code_cell(
+            "colour = 'C0'\nfigures_dir = None", metadata={"tags": ["parameters"]}
+        ),
+        nbformat.v4.new_code_cell("%matplotlib inline"),
+        nbformat.v4.new_code_cell(source),
+    ]
+    nb_path = tmp_path / "01-toy.ipynb"
+    nb = nbformat.v4.new_notebook(cells=cells)
+    nb.metadata["kernelspec"] = {"name": "imulib", "display_name": "Python (imulib)"}
+    nbformat.write(nb, nb_path)
+    env = {**os.environ, "IMULIB_FIGURES_DIR": str(tmp_path / "figures")}
+    env.pop("IMULIB_FIGURE_LOG", None)
+    env.pop("IMULIB_FIGURE_NUDGE", None)
+
+    def run(*extra, **more_env):
+        cmd = [sys.executable, "-m", "imulib.notebooks", "run", str(nb_path), *extra]
+        return subprocess.run(cmd, env={**env, **more_env}, capture_output=True, text=True,
+                              cwd=tmp_path, check=True)  # fmt: skip
+
+    run()
+    figure = tmp_path / "figures" / "fig-x.png"
+    committed = figure.read_bytes(), nb_path.read_bytes()
+    nudged = run(IMULIB_FIGURE_NUDGE="1e-5")
+    assert (figure.read_bytes(), nb_path.read_bytes()) == committed
+    assert "kept     1 figure(s)" in nudged.stdout and nudged.stderr == ""
+    changed = run("-p", "colour", "C3")
+    assert re.search(r"changed  fig-x\.png: RMS [\d.]+ > 0\.25", changed.stdout), changed.stdout
+    assert figure.read_bytes() != committed[0] and nb_path.read_bytes() != committed[1]

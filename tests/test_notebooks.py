@@ -85,7 +85,7 @@ def _api(port, token, route, method="GET", body=None):
         return json.loads(r.read() or b"null")
 
 
-def test_headless_jupyter_server_lists_the_kernel_and_runs_a_chapter(tmp_path):
+def test_headless_jupyter_server_lists_the_kernel_and_runs_the_compendium(tmp_path):
     from jupyter_client import BlockingKernelClient
 
     port, token = _free_port(), "imulib-test"
@@ -114,17 +114,24 @@ def test_headless_jupyter_server_lists_the_kernel_and_runs_a_chapter(tmp_path):
         kc.load_connection_file()
         kc.start_channels()
         kc.wait_for_ready(timeout=60)
+        # The chapter's own set-up (imports, style, parameters), then one figure saved: the
+        # kernel a JupyterLab user gets runs the compendium. The whole chapter is executed
+        # once per `make test`, by nbval, not again here.
         nb = nbformat.read(CHAPTERS[0], as_version=4)
-        for cell in nb.cells:
-            if cell.cell_type != "code":
-                continue
-            source = cell.source
-            if "parameters" in cell.metadata.get("tags", []):
-                source += f"\nfigures_dir = {str(tmp_path / 'figures')!r}"
+        code = [c for c in nb.cells if c.cell_type == "code"]
+        n_params = next(i for i, c in enumerate(code) if "parameters" in c.metadata.get("tags", []))
+        figures_dir = str(tmp_path / "figures")
+        sources = [c.source for c in code[: n_params + 1]] + [
+            f"figures_dir = {figures_dir!r}",
+            "import matplotlib.pyplot as plt\nfrom imulib import plotting\n"
+            "fig, ax = plt.subplots()\nax.plot([0, 1], [0, 1])\n"
+            "plotting.save_figure(fig, 'ch01-smoke', figures_dir, provenance='theory')",
+        ]
+        for source in sources:
             reply = kc.execute_interactive(source, timeout=120, output_hook=lambda msg: None)
-            assert reply["content"]["status"] == "ok", (cell.source[:80], reply["content"])
+            assert reply["content"]["status"] == "ok", (source[:80], reply["content"])
         kc.stop_channels()
-        assert list((tmp_path / "figures").glob("*.png"))
+        assert [p.name for p in (tmp_path / "figures").glob("*.png")] == ["ch01-smoke.png"]
         _api(port, token, f"kernels/{kernel['id']}", "DELETE")
     finally:
         server.terminate()

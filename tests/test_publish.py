@@ -3,6 +3,7 @@
 import functools
 import html.parser
 import http.server
+import os
 import shutil
 import subprocess
 import threading
@@ -68,6 +69,9 @@ def test_handout_drops_answers_and_outputs(tmp_path):
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+# .ci/run sets IMULIB_REQUIRE_BROWSER: there a missing Chromium fails instead of skipping.
+if CHROMIUM is None and os.environ.get("IMULIB_REQUIRE_BROWSER"):
+    raise RuntimeError("IMULIB_REQUIRE_BROWSER is set but Debian chromium is not installed")
 
 CHECKER = """<!DOCTYPE html><html><body><iframe id="f" src="{page}" width="1200" height="900">
 </iframe><script>
