@@ -147,7 +147,7 @@ def test_greenhall_edf_equals_allantools(overlapping):
     for n_phase in (101, 4097, 100_001):
         m = 2 ** np.arange(int(math.log2((n_phase - 1) // 2)) + 1)
         for alpha in (2, 1, 0, -1, -2):
-            ours = allan._edf_greenhall(np.full(m.size, alpha), m, n_phase, overlapping)
+            ours = allan.ci.edf_greenhall(np.full(m.size, alpha), m, n_phase, overlapping)
             for mi, e in zip(m, ours, strict=True):
                 try:
                     ref = allantools.ci.edf_greenhall(
@@ -163,7 +163,7 @@ def test_table5_edf_equals_allantools_edf_simple():
     n_phase = 10_001
     m = 2 ** np.arange(12)
     for alpha in (2, 1, 0, -1, -2):
-        ours = allan._edf_table5(np.full(m.size, alpha), m, n_phase)
+        ours = allan.ci.edf_table5(np.full(m.size, alpha), m, n_phase)
         ref = np.array([allantools.ci.edf_simple(n_phase, int(mi), alpha) for mi in m])
         ok = np.isfinite(ref) & (ref > 1)
         np.testing.assert_allclose(ours[ok], ref[ok], rtol=1e-12)
@@ -172,7 +172,7 @@ def test_table5_edf_equals_allantools_edf_simple():
 def test_chi2_interval_equals_allantools():
     dev = np.array([1.0, 2.5, 0.3])
     edf = np.array([3.7, 41.0, 2.0e5])
-    lo, hi = allan._chi2_interval(dev, edf, allan.ONE_SIGMA)
+    lo, hi = allan.ci.chi2_interval(dev, edf, allan.ONE_SIGMA)
     for j in range(3):
         ref = allantools.ci.confidence_interval(dev[j], edf[j])
         np.testing.assert_allclose([lo[j], hi[j]], ref, rtol=1e-10)
@@ -215,30 +215,33 @@ def test_noise_id_equals_allantools_autocorr(make, expected):
 def test_noise_id_accumulator_in_pieces_equals_whole_array():
     rng = np.random.default_rng(4)
     for y in (rng.standard_normal(5000), np.cumsum(np.cumsum(rng.standard_normal(5000)))):
-        acc = allan._NoiseIdAccumulator(y.size)
+        acc = allan.ci.NoiseIdAccumulator(y.size)
         cuts = np.sort(rng.choice(np.arange(1, y.size), 7, replace=False))
         for piece in np.split(y, cuts):
             acc.add(piece)
-        whole = allan._identify_array(y)
+        whole = allan.ci.identify_noise(y)
         assert acc.alpha() == whole
-        ref = allan._NoiseIdAccumulator(y.size)
+        ref = allan.ci.NoiseIdAccumulator(y.size)
         ref.add(y)
-        for lv, lr in zip(acc.levels, ref.levels, strict=True):
-            assert lv.r1(detrend=lv is acc.levels[0]) == pytest.approx(
-                lr.r1(detrend=lr is ref.levels[0]), rel=1e-9, abs=1e-12
-            )
+        for r_pieces, r_whole in zip(
+            acc.lag1_autocorrelations(), ref.lag1_autocorrelations(), strict=True
+        ):
+            assert r_pieces == pytest.approx(r_whole, rel=1e-9, abs=1e-12)
 
 
-def test_long_cluster_sequences_identified_in_pieces(monkeypatch):
-    # Records with more than _WHOLE_ID_MAX clusters are identified piecewise (bounded memory);
-    # the decisions must equal the whole-array ones.
+def test_long_cluster_sequences_identified_in_pieces():
+    # Records with more than WHOLE_ID_MAX clusters are identified piecewise (bounded memory);
+    # the decisions must equal the whole-array ones, which adev reports.
     x = np.cumsum(np.random.default_rng(6).standard_normal(50_000)) + np.arange(50_000) * 1e-2
+    p = np.concatenate([[0.0], np.cumsum(x - x.mean())])
     whole = allan.adev(x, 1.0)
-    monkeypatch.setattr(allan, "_WHOLE_ID_MAX", 100)
-    monkeypatch.setattr(allan, "_ID_PIECE", 997)
-    pieces = allan.adev(x, 1.0)
-    np.testing.assert_array_equal(pieces.alpha, whole.alpha)
-    np.testing.assert_array_equal(pieces.alpha_measured, whole.alpha_measured)
+    pieces = [
+        allan.ci.identify_clusters(p, int(m), x.size // int(m), whole_max=100, piece=997)
+        for m in whole.m
+    ]
+    measured = np.array([a is not None for a in pieces])
+    np.testing.assert_array_equal(measured, whole.alpha_measured)
+    np.testing.assert_array_equal(np.array(pieces)[measured].astype(int), whole.alpha[measured])
 
 
 # --------------------------------------------------------------------------------------------
@@ -471,11 +474,10 @@ def counts_file(tmp_path_factory):
 
 
 @pytest.mark.parametrize("taus", ["octave", "decade"])
-def test_stream_equals_in_memory(counts_file, monkeypatch, taus):
+def test_stream_equals_in_memory(counts_file, taus):
     path, counts = counts_file
     # Small chunks and a short look-ahead exercise every path: short lags from the block
     # window, long lags from cached chunks, and longer ones from recomputed chunks.
-    monkeypatch.setattr(allan, "_STREAM_AHEAD_SAMPLES", 2**17)
     fractions = []
     s = allan.adev_stream(
         path,
@@ -484,6 +486,7 @@ def test_stream_equals_in_memory(counts_file, monkeypatch, taus):
         scale=LSB_MPS2,
         unit="m/s^2",
         chunk_samples=2**15 + 7,
+        cache_samples=2**17,
         progress=fractions.append,
     )
     r = allan.adev(counts * LSB_MPS2, RATE_HZ, taus, unit="m/s^2")

@@ -1,0 +1,437 @@
+"""Overlapping Allan deviation of records too long for memory, streamed from disk in chunks.
+
+:func:`adev_stream` gives the result of :func:`imulib.allan.adev` on the whole record (to
+rounding) with bounded memory; the noise identification is accumulated across blocks with
+:class:`imulib.allan.ci.NoiseIdAccumulator`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from imulib.units import check_rate_hz
+
+from ._checks import (
+    averaging_factors,
+    check_ci,
+    check_unit,
+    counts_error,
+    dot,
+    is_counts,
+    nonfinite_error,
+)
+from .ci import MIN_NOISE_ID_POINTS, ONE_SIGMA, NoiseIdAccumulator
+from .deviation import AllanDeviation, finish
+
+#: Phase samples adev_stream keeps cached ahead of the current block by default (8 bytes
+#: each): lags up to this long are served without computing a chunk twice.
+CACHE_SAMPLES = 2**24
+
+
+class _NpySource:
+    """Reads ranges of a 1-D .npy file with plain file reads (no mapping, so RSS stays small)."""
+
+    def __init__(self, path) -> None:
+        self._f = open(path, "rb")  # noqa: SIM115 - closed by close()
+        try:
+            version = np.lib.format.read_magic(self._f)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(self._f)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(self._f)
+            else:
+                raise ValueError(f"source: unsupported .npy format version {version} in {path}")
+            if len(shape) != 1:
+                raise ValueError(f"source must hold a 1-D record, {path} has shape {shape}")
+            if dtype.hasobject:
+                raise TypeError(f"source: {path} holds Python objects, not samples")
+        except BaseException:
+            self._f.close()
+            raise
+        self.n = int(shape[0])
+        self.dtype = dtype
+        self._offset = self._f.tell()
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        self._f.seek(self._offset + a * self.dtype.itemsize)
+        out = np.fromfile(self._f, dtype=self.dtype, count=b - a)
+        if out.size != b - a:
+            raise OSError(f"source: short read ({out.size} of {b - a} samples at index {a})")
+        return out
+
+    def close(self) -> None:
+        self._f.close()
+
+
+class _ArraySource:
+    """Any 1-D array-like with shape, dtype and slicing (ndarray, np.memmap, h5py, zarr...)."""
+
+    def __init__(self, arr) -> None:
+        shape = tuple(arr.shape)
+        if len(shape) != 1:
+            raise ValueError(f"source must be a 1-D record, got shape {shape}")
+        self.n = int(shape[0])
+        self.dtype = np.dtype(arr.dtype)
+        if self.dtype.kind not in "biuf":
+            raise TypeError(f"source must hold real numbers, got dtype {self.dtype}")
+        self._arr = arr
+
+    def read(self, a: int, b: int) -> np.ndarray:
+        return np.asarray(self._arr[a:b])
+
+    def close(self) -> None:
+        pass
+
+
+class _StreamedPhase:
+    """The centred phase P of a streamed record, served in windows from a small chunk cache.
+
+    Pass 1 (``scan``) reads every chunk once: it checks for non-finite values and stores the
+    phase at chunk boundaries, P[kC]. Any window P[a:b] is then a cumulative sum that starts
+    from the boundary value of its chunk, with exactly the operations of pass 1, so windows
+    far ahead of the current block (the lags m and 2m of a long τ) agree bit for bit with the
+    ones next to it and cost one extra chunk read instead of a 2m-sample halo in memory.
+
+    Centring: integer sources (counts) subtract the rounded mean count of the first chunk and
+    accumulate in int64, which is exact, before one multiplication by ``scale``; float sources
+    subtract the first chunk's mean. Both are exact for the Allan variance, which ignores a
+    constant offset; the residual offset only makes P drift slowly.
+    """
+
+    def __init__(self, src, chunk: int, scale: float | None, ahead: int) -> None:
+        self.src = src
+        self.N = src.n
+        self.C = chunk
+        self.ahead = ahead
+        self.integer = is_counts(src.dtype)
+        self.scale = 1.0 if scale is None else float(scale)
+        self.n_chunks = -(-self.N // chunk)
+        self.mu0 = 0.0
+        self.bounds: list = [0] if self.integer else [0.0]
+        self.bounds_f = np.zeros(1)
+        self.cache: dict[int, np.ndarray] = {}
+
+    def _cumulative(self, k: int, raw: np.ndarray | None = None) -> np.ndarray:
+        """Z[j] = P[kC + j] for j = 0..n_k (the last one is the next boundary)."""
+        if raw is None:
+            raw = self.src.read(k * self.C, min((k + 1) * self.C, self.N))
+        if self.integer:
+            z = np.empty(raw.size + 1, dtype=np.int64)
+            z[0] = self.bounds[k]
+            np.subtract(raw, self.mu0, out=z[1:], dtype=np.int64)
+        else:
+            z = np.empty(raw.size + 1)
+            z[0] = self.bounds[k]
+            np.multiply(raw, self.scale, out=z[1:], dtype=np.float64)
+            z[1:] -= self.mu0
+        np.cumsum(z, out=z)
+        return z
+
+    def scan(self, tick: Callable[[], None]) -> None:
+        first = self.src.read(0, min(self.C, self.N))
+        if self.integer:
+            self.mu0 = int(np.rint(first.astype(np.float64).mean()))
+        else:
+            vals = first.astype(np.float64) * self.scale
+            ok = np.isfinite(vals)
+            self.mu0 = float(vals[ok].mean()) if ok.any() else 0.0
+        bad_count, bad_first = 0, -1
+        for k in range(self.n_chunks):
+            raw = self.src.read(k * self.C, min((k + 1) * self.C, self.N))
+            if bad_count == 0:
+                end = self._cumulative(k, raw)[-1]
+                self.bounds.append(int(end) if self.integer else float(end))
+            if not self.integer and (bad_count or not math.isfinite(self.bounds[-1])):
+                bad = np.flatnonzero(~np.isfinite(raw))
+                if bad.size:
+                    if bad_first < 0:
+                        bad_first = k * self.C + int(bad[0])
+                    bad_count += bad.size
+                elif bad_count == 0:
+                    raise ValueError(
+                        f"source: the running sum overflowed at chunk {k} (samples near "
+                        "the float64 limit?); rescale the record"
+                    )
+            tick()
+        if bad_count:
+            raise nonfinite_error("source", bad_count, bad_first, self.N)
+        if self.integer:
+            self.bounds_f = np.array(self.bounds, dtype=np.float64) * self.scale
+        else:
+            self.bounds_f = np.array(self.bounds, dtype=np.float64)
+
+    def chunk(self, k: int) -> np.ndarray:
+        got = self.cache.get(k)
+        if got is None:
+            z = self._cumulative(k)[:-1]
+            got = z * self.scale if self.integer else z
+            self.cache[k] = got
+        return got
+
+    def chunks_of(self, a: int, b: int) -> set[int]:
+        """Chunk indices holding P[a:b] (index N itself is a boundary value, no chunk)."""
+        b = min(b, self.N)
+        if b <= a:
+            return set()
+        return set(range(a // self.C, (b - 1) // self.C + 1))
+
+    def retain(self, keep: set[int], block: int) -> None:
+        # Chunks just ahead of the block stay cached until the block reaches them, so each
+        # lag of up to `ahead` chunks is served without computing a chunk twice.
+        keep = keep | set(range(block, min(block + self.ahead + 1, self.n_chunks)))
+        for k in [k for k in self.cache if k not in keep]:
+            del self.cache[k]
+
+    def window(self, a: int, b: int) -> np.ndarray:
+        """P[a:b] for 0 ≤ a < b ≤ N + 1."""
+        parts = []
+        j = a
+        while j < b:
+            if j == self.N:
+                parts.append(self.bounds_f[-1:])
+                break
+            k = j // self.C
+            arr = self.chunk(k)
+            lo = j - k * self.C
+            hi = min(b - k * self.C, arr.size)
+            parts.append(arr[lo:hi])
+            j = k * self.C + hi
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+def adev_stream(
+    source,
+    rate_hz: float,
+    taus="octave",
+    *,
+    scale: float | None = None,
+    unit: str = "",
+    chunk_samples: int = 2**18,
+    cache_samples: int = CACHE_SAMPLES,
+    ci: str = "greenhall",
+    confidence: float = ONE_SIGMA,
+    allow_counts: bool = False,
+    progress: Callable[[float], object] | None = None,
+) -> AllanDeviation:
+    """Overlapping Allan deviation of a record too long for memory, streamed in chunks.
+
+    Gives the same result as ``adev(np.load(path) * scale, rate_hz, taus)`` (to rounding,
+    ~1e-12 relative) with bounded memory: a month at 100 Hz (2.6e8 int16 samples, octave τ
+    up to 7.8 days) took 22-33 s with 285 MB peak RSS on a shared 2-core machine.
+
+    Two passes. The first checks the samples and stores the phase P at chunk boundaries.
+    The second walks the record in blocks of C samples; for each τ = m/rate_hz the terms
+    whose first index falls in the block need P on [i0, i0 + C + 2m). Short lags (2m ≤ C)
+    come from one window with a halo of at most C samples; long lags from windows m and 2m
+    ahead, rebuilt from the boundary phase (chunks up to 2**24 samples ahead stay cached, so
+    only the few longest lags re-read the source). The per-τ sums of squares and the running
+    sums of the lag-1 noise identification are accumulated across blocks; the τ of a block
+    are shared between two threads. Integer sources are centred and integrated in exact
+    int64 arithmetic before scaling.
+
+    The same blockwise structure maps onto dask.array without change: ``P = da.cumsum(x -
+    mu0)`` is a blockwise cumulative sum with a carried offset, and each τ is
+    ``((P[2m:] - 2 * P[m:-m] + P[:-2m]) ** 2).sum()``, whose slices dask serves with halos of
+    2m samples (``map_overlap`` depth 2m); dask is not imported here.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or 1-D array-like
+        A path to a 1-D ``.npy`` file (read with plain file reads, so mapped pages do not count
+        against the process), or any 1-D object with ``shape``, ``dtype`` and slicing
+        (``np.memmap``, ``np.ndarray``, h5py/zarr datasets). Raw int16 counts are typical.
+    rate_hz : float
+        Sample rate in Hz (> 0).
+    taus : {"octave", "decade"} or array_like of float
+        As for :func:`adev`. "all" is refused: it is O(N²) work on a record this long.
+    scale : float, optional
+        Multiplies every sample, e.g. the sensitivity in (m/s²)/LSB for counts. Required for
+        integer sources unless ``allow_counts`` or ``unit="counts"``.
+    unit : str, optional
+        Unit of the scaled samples ("m/s^2", "rad/s", ...).
+    chunk_samples : int, optional
+        Samples per chunk C (default 2**18, whose 2 MB float64 windows stay in a CPU cache).
+        Memory is about 2**24 cached phase samples (128 MB) plus a few chunks: a month at
+        100 Hz peaked at ~285 MB RSS.
+    cache_samples : int, optional
+        Phase samples kept cached ahead of the current block (default 2**24, 8 bytes each):
+        lags up to this long are served without computing a chunk twice; a smaller cache
+        trades memory for re-reading the source at the longest τ. The result does not depend
+        on it.
+    ci, confidence : optional
+        As for :func:`adev`.
+    allow_counts : bool, optional
+        Accept an integer source without ``scale`` (analysed as counts).
+    progress : callable, optional
+        Called as ``progress(fraction)`` with 0 < fraction ≤ 1 after each chunk of each pass
+        (e.g. to drive a progress bar).
+
+    Returns
+    -------
+    AllanDeviation
+        As from :func:`adev`.
+
+    Raises
+    ------
+    ValueError
+        Non-finite samples (count and first index), ``taus="all"``, unsupported τ, bad
+        ``chunk_samples``, or as for :func:`adev`.
+    TypeError
+        Integer source without ``scale``/``allow_counts``, or an unreadable source.
+
+    References
+    ----------
+    NIST SP 1065 eq. 11; see :func:`adev`.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from imulib import allan
+    >>> counts = np.random.default_rng(1).integers(-300, 300, 50_000).astype(np.int16)
+    >>> path = os.path.join(tempfile.mkdtemp(), "static.npy")
+    >>> np.save(path, counts)
+    >>> s = allan.adev_stream(path, 100.0, scale=0.061e-3 * 9.80665, unit="m/s^2",
+    ...                       chunk_samples=8192)
+    >>> r = allan.adev(counts * (0.061e-3 * 9.80665), 100.0, unit="m/s^2")
+    >>> bool(np.allclose(s.adev, r.adev, rtol=1e-10, atol=0))
+    True
+    """
+    rate = check_rate_hz(rate_hz)
+    unit = check_unit(unit)
+    ci, confidence = check_ci(ci, confidence)
+    if isinstance(taus, str) and taus.lower() == "all":
+        raise ValueError(
+            "adev_stream: taus='all' is O(N²) on a long record; use 'octave', "
+            "'decade' or an array of τ in s"
+        )
+    if isinstance(chunk_samples, bool) or not isinstance(chunk_samples, int | np.integer):
+        raise TypeError(f"chunk_samples must be an integer, got {chunk_samples!r}")
+    C = int(chunk_samples)
+    if C < 16:
+        raise ValueError(f"chunk_samples must be at least 16, got {C}")
+    if isinstance(cache_samples, bool) or not isinstance(cache_samples, int | np.integer):
+        raise TypeError(f"cache_samples must be an integer, got {cache_samples!r}")
+    if cache_samples < 0:
+        raise ValueError(f"cache_samples must be ≥ 0, got {cache_samples}")
+    if scale is not None:
+        scale = float(scale)
+        if not math.isfinite(scale) or scale == 0.0:
+            raise ValueError(f"scale must be a finite non-zero factor, got {scale!r}")
+    if progress is not None and not callable(progress):
+        raise TypeError("progress must be a callable taking the fraction done")
+
+    if isinstance(source, str | os.PathLike):
+        src = _NpySource(source)
+    elif hasattr(source, "shape") and hasattr(source, "dtype"):
+        src = _ArraySource(source)
+    else:
+        raise TypeError(
+            f"source must be a path to a .npy file or a 1-D array-like, got {type(source).__name__}"
+        )
+    try:
+        if src.dtype.kind not in "biuf":
+            raise TypeError(f"source must hold real numbers, got dtype {src.dtype}")
+        if is_counts(src.dtype) and scale is None and not (allow_counts or unit == "counts"):
+            raise counts_error("source", src.dtype, " by passing scale=")
+        N = src.n
+        ms = averaging_factors(taus, rate, N, overlapping=True)
+        phase = _StreamedPhase(src, C, scale, ahead=max(1, int(cache_samples) // C))
+        n_blocks = N // C + 1
+        work_total = phase.n_chunks + n_blocks
+        done = [0]
+
+        def tick() -> None:
+            done[0] += 1
+            if progress is not None:
+                progress(min(done[0] / work_total, 1.0))
+
+        phase.scan(tick)
+        return _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick)
+    finally:
+        src.close()
+
+
+def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> AllanDeviation:
+    N, C = phase.N, phase.C
+    small = [int(m) for m in ms if 2 * m <= C]
+    large = [int(m) for m in ms if 2 * m > C]
+    H = 2 * max(small) if small else 0
+    sumsq = dict.fromkeys(ms.tolist(), 0.0)
+    accs = {int(m): NoiseIdAccumulator(N // int(m)) for m in ms}
+    multiples = {m: [] for m in large}  # P at multiples of m: the few cluster sums of long τ
+
+    def small_task(m: int, W: np.ndarray, i0: int) -> float:
+        e = min(i0 + C + m, N + 1 - m)  # end of the cluster-sum indices this block needs
+        if e <= i0:
+            return 0.0
+        D = W[m : e - i0 + m] - W[: e - i0]
+        i1 = min(i0 + C, N + 1 - 2 * m)
+        out = 0.0
+        if i1 > i0:
+            v = D[m : m + i1 - i0] - D[: i1 - i0]
+            out = dot(v, v)
+        first = -(-i0 // m) * m
+        stop = min(i0 + C, N - m + 1)
+        if first < stop and accs[m].length >= MIN_NOISE_ID_POINTS:
+            accs[m].add(D[first - i0 : stop - i0 : m])
+        return out
+
+    def large_task(A: np.ndarray, B: np.ndarray, Cw: np.ndarray) -> float:
+        v = Cw - B
+        v -= B
+        v += A
+        return dot(v, v)
+
+    # The τ of one block are independent: two threads (NumPy releases the GIL in its loops)
+    # nearly halve the wall time. Each τ's block sums are still added in block order, so the
+    # result does not depend on scheduling.
+    workers = max(1, min(2, os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for blk in range(n_blocks):
+            i0 = blk * C
+            w_end = max(min(i0 + C + H, N + 1), i0 + 1)
+            keep = phase.chunks_of(i0, w_end)
+            for m in large:
+                i1 = min(i0 + C, N + 1 - 2 * m)
+                if i1 > i0:
+                    keep |= phase.chunks_of(i0 + m, i1 + m) | phase.chunks_of(
+                        i0 + 2 * m, i1 + 2 * m
+                    )
+            phase.retain(keep, blk)
+            W = phase.window(i0, w_end)
+            jobs = [(m, pool.submit(small_task, m, W, i0)) for m in small]
+            for m in large:
+                i1 = min(i0 + C, N + 1 - 2 * m)
+                if i1 > i0:
+                    # Windows come from the (single-threaded) cache before the job is queued.
+                    B = phase.window(i0 + m, i1 + m)
+                    Cw = phase.window(i0 + 2 * m, i1 + 2 * m)
+                    jobs.append((m, pool.submit(large_task, W[: i1 - i0], B, Cw)))
+                first = -(-i0 // m) * m
+                stop = min(i0 + C, N + 1)
+                if first < stop:
+                    multiples[m].append(W[first - i0 : stop - i0 : m].copy())
+            for m, job in jobs:
+                sumsq[m] += job.result()
+            tick()
+    for m in large:
+        pm = np.concatenate(multiples[m])
+        accs[m].add(np.diff(pm)[: N // m])
+    n_terms = N + 1 - 2 * ms
+    return finish(
+        m=ms,
+        sumsq=np.array([sumsq[int(m)] for m in ms]),
+        n_terms=n_terms,
+        ids=[accs[int(m)].alpha() for m in ms],
+        n_samples=N,
+        rate_hz=rate,
+        unit=unit,
+        ci=ci,
+        confidence=confidence,
+        overlapping=True,
+    )
