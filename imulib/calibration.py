@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .sensors import STANDARD_GRAVITY_MPS2
+from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "SIX_POSITIONS",

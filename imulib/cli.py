@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from .logs import FORMATS, LogFormatError, read_log
+from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = ["main"]
 
@@ -329,16 +330,14 @@ def _plot_kalman(t, table, names, path, title):
     _save(fig, path)
 
 
-POSITIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
-
-
 def _cmd_calibrate(args):
     from . import calibration
 
     if len(args.files) != 6:
-        raise CliError("calibrate needs six files, in the order +x -x +y -y +z -z (axis up)")
+        order = " ".join(calibration.SIX_POSITIONS)
+        raise CliError(f"calibrate needs six files, in the order {order} (axis up)")
     measured = {}
-    for position, file in zip(POSITIONS, args.files, strict=True):
+    for position, file in zip(calibration.SIX_POSITIONS, args.files, strict=True):
         df = _read_input(file, args)
         _report_skipped(df, args.quiet)
         cols = [f"a{a}_mps2" for a in "xyz"]
@@ -404,7 +403,9 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("calibrate", help="six-position calibration -> parameter table")
     p.add_argument("files", nargs="+", help="six static logs: +x -x +y -y +z -z (axis up)")
     _add_input_options(p)
-    p.add_argument("--g", type=float, default=9.80665, help="local gravity, m/s² (default g0)")
+    p.add_argument(
+        "--g", type=float, default=STANDARD_GRAVITY_MPS2, help="local gravity, m/s² (default g0)"
+    )
     p.add_argument("--csv", help="CSV of the parameter table")
     p.set_defaults(func=_cmd_calibrate)
 

@@ -75,12 +75,16 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.signal import lfilter
 
-from .sensors import (
-    RAD_PER_DEG,
+from .sensors import counts_to_si, sensor, si_to_counts
+from .units import (
+    DEG_PER_H,
+    DEG_PER_S,
+    MICRO_G,
+    MILLI_G,
+    MILLIRAD,
+    PPM,
     STANDARD_GRAVITY_MPS2,
-    counts_to_si,
-    sensor,
-    si_to_counts,
+    check_rate_hz,
 )
 
 __all__ = [
@@ -102,19 +106,6 @@ __all__ = [
     "random_walk",
     "white_noise_sigma",
 ]
-
-#: 1 µg in m/s² (datasheet accelerometer unit; g₀ = 9.80665 m/s²).
-MICRO_G = 1e-6 * STANDARD_GRAVITY_MPS2
-#: 1 mg in m/s².
-MILLI_G = 1e-3 * STANDARD_GRAVITY_MPS2
-#: 1 °/s in rad/s.
-DEG_PER_S = RAD_PER_DEG
-#: 1 °/h in rad/s (the gyro bias-instability unit of navigation-grade specifications).
-DEG_PER_H = RAD_PER_DEG / 3600.0
-#: 1 ppm as a fraction (scale-factor unit).
-PPM = 1e-6
-#: 1 mrad in rad (misalignment unit).
-MILLIRAD = 1e-3
 
 # Largest condition number of I + diag(S) + M accepted: beyond it the model cannot be inverted
 # (calibration) and is not a sensor any more.
@@ -521,21 +512,12 @@ def _check_common(n_samples, rate_hz, rng):
         raise TypeError(f"n_samples must be an integer, got {type(n_samples).__name__}")
     if n_samples < 1:
         raise ValueError(f"n_samples must be ≥ 1, got {n_samples}")
-    _check_rate(rate_hz)
+    check_rate_hz(rate_hz)
     if not isinstance(rng, np.random.Generator):
         raise TypeError(
             f"rng must be a numpy.random.Generator (numpy.random.default_rng(seed)), "
             f"got {type(rng).__name__}"
         )
-
-
-def _check_rate(rate_hz):
-    try:
-        ok = math.isfinite(rate_hz) and rate_hz > 0
-    except TypeError:
-        ok = False
-    if not ok:
-        raise ValueError(f"rate_hz must be a positive finite number (Hz), got {rate_hz!r}")
 
 
 def _param(value, name, *, positive=False):
@@ -573,7 +555,7 @@ def white_noise_sigma(noise_density, rate_hz: float) -> float | np.ndarray:
     >>> white_noise_sigma(1.0, 100.0)
     10.0
     """
-    _check_rate(rate_hz)
+    check_rate_hz(rate_hz)
     sigma = np.asarray(noise_density, dtype=np.float64) * math.sqrt(rate_hz)
     return float(sigma) if sigma.ndim == 0 else sigma
 

@@ -25,15 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sensors import (
-    INT16_MAX,
-    INT16_MIN,
-    RAD_PER_DEG,
-    STANDARD_GRAVITY_MPS2,
-    TESLA_PER_GAUSS,
-    counts_to_si,
-    sensor,
-)
+from .sensors import INT16_MAX, INT16_MIN, counts_to_si, sensor
+from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
 
 __all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS"]
 

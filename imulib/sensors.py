@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
+
 __all__ = [
     "STANDARD_GRAVITY_MPS2",
     "TESLA_PER_GAUSS",
@@ -35,12 +37,6 @@ __all__ = [
     "adc_to_acceleration",
 ]
 
-#: Standard gravity, m/s² (CGPM 1901; ISO 80000-3). Datasheets state accelerations in g₀.
-STANDARD_GRAVITY_MPS2 = 9.80665
-#: 1 gauss = 1e-4 tesla (exact, by definition of the CGS unit).
-TESLA_PER_GAUSS = 1e-4
-#: Degrees to radians.
-RAD_PER_DEG = np.pi / 180.0
 INT16_MIN = -32768
 INT16_MAX = 32767
 

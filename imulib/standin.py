@@ -43,9 +43,6 @@ import pandas as pd
 import scipy
 
 from .error_model import (
-    DEG_PER_S,
-    MICRO_G,
-    MILLI_G,
     AccelErrorModel,
     GyroErrorModel,
     SimulatedRecord,
@@ -55,7 +52,8 @@ from .error_model import (
     simulate_gyro,
     white_noise_sigma,
 )
-from .sensors import INT16_MIN, STANDARD_GRAVITY_MPS2
+from .sensors import INT16_MIN
+from .units import DEG_PER_S, MICRO_G, MILLI_G, STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "LOG_COLUMNS",

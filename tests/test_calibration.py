@@ -25,7 +25,7 @@ from imulib.calibration import (
     six_position_reference,
 )
 from imulib.error_model import MICRO_G, AccelErrorModel, simulate_accel
-from imulib.sensors import STANDARD_GRAVITY_MPS2
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 G = STANDARD_GRAVITY_MPS2
 FS = 100.0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from imulib import error_model
-from imulib.sensors import STANDARD_GRAVITY_MPS2
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 
 def imulib(*args, check=False):

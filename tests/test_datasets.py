@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from imulib import datasets
-from imulib.sensors import STANDARD_GRAVITY_MPS2
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 REAL = "minimu9v5-rotation"
 

@@ -16,9 +16,6 @@ import numpy as np
 import pytest
 
 from imulib.error_model import (
-    DEG_PER_S,
-    MICRO_G,
-    MILLI_G,
     AccelErrorModel,
     GyroErrorModel,
     gauss_markov,
@@ -30,7 +27,8 @@ from imulib.error_model import (
     white_noise,
     white_noise_sigma,
 )
-from imulib.sensors import STANDARD_GRAVITY_MPS2, sensor
+from imulib.sensors import sensor
+from imulib.units import DEG_PER_S, MICRO_G, MILLI_G, STANDARD_GRAVITY_MPS2
 
 G = STANDARD_GRAVITY_MPS2
 

@@ -5,7 +5,8 @@ import pytest
 
 import imulib
 from imulib import LogFormatError, read_log
-from imulib.sensors import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, sensor
+from imulib.sensors import sensor
+from imulib.units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 
 ACC_LSB = sensor("LSM303D-accel").sensitivity_si(2)  # 0.061 mg/LSB
 MAG_LSB = sensor("LSM303D-mag").sensitivity_si(4)  # 0.160 mgauss/LSB, in T

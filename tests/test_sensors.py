@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from imulib import sensors
-from imulib.sensors import INT16_MAX, INT16_MIN, STANDARD_GRAVITY_MPS2
+from imulib.sensors import INT16_MAX, INT16_MIN
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 # Sensitivities typed from the datasheet tables (DIGEST.md "Sensor facts"), in mg, mgauss or
 # mdps per LSB (LIS3MDL: LSB per gauss), independently of the registry's own literals.

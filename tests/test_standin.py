@@ -15,7 +15,6 @@ import pytest
 
 from imulib.error_model import white_noise_sigma
 from imulib.logs import read_log
-from imulib.sensors import STANDARD_GRAVITY_MPS2
 from imulib.standin import (
     LOG_COLUMNS,
     STANDINS,
@@ -24,6 +23,7 @@ from imulib.standin import (
     format_int_table,
     generate_all,
 )
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 G = STANDARD_GRAVITY_MPS2
 SMALL = 400  # samples per stand-in in the fast tests
