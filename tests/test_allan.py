@@ -360,7 +360,7 @@ def test_fit_separates_a_sum_of_terms():
 
 def test_gauss_markov_closed_form_properties():
     # Peak at τ = 1.8926 T_c with σ_A = 0.6174 σ; limits 2σ²τ/(3T_c) and 2σ²T_c/τ.
-    f = lambda u: -allan.gauss_markov_adev(u, sigma=1.0, tau_c_s=1.0)  # noqa: E731
+    f = lambda u: -allan.gauss_markov_adev(u, sigma=1.0, corr_time_s=1.0)  # noqa: E731
     peak = scipy.optimize.minimize_scalar(
         f, bounds=(0.5, 5.0), method="bounded", options={"xatol": 1e-9}
     )
@@ -622,7 +622,7 @@ def test_bad_options():
     with pytest.raises(ValueError, match="tau_s"):
         allan.theoretical_adev([0.0, 1.0], N=1.0)
     with pytest.raises(ValueError, match="sigma"):
-        allan.gauss_markov_adev(1.0, sigma=-1.0, tau_c_s=1.0)
+        allan.gauss_markov_adev(1.0, sigma=-1.0, corr_time_s=1.0)
 
 
 def test_stream_bad_input(tmp_path):

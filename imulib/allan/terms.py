@@ -81,7 +81,7 @@ def theoretical_adev(
     return np.sqrt(avar)
 
 
-def gauss_markov_adev(tau_s, sigma: float, tau_c_s: float) -> np.ndarray:
+def gauss_markov_adev(tau_s, sigma: float, corr_time_s: float) -> np.ndarray:
     """Allan deviation of a first-order Gauss-Markov process (exponentially correlated noise).
 
     For a stationary process of standard deviation σ and correlation time T_c
@@ -98,7 +98,7 @@ def gauss_markov_adev(tau_s, sigma: float, tau_c_s: float) -> np.ndarray:
         Averaging times in s (> 0).
     sigma : float
         Standard deviation of the process, units of x (> 0).
-    tau_c_s : float
+    corr_time_s : float
         Correlation time T_c in s (> 0).
 
     Returns
@@ -113,13 +113,13 @@ def gauss_markov_adev(tau_s, sigma: float, tau_c_s: float) -> np.ndarray:
     Examples
     --------
     >>> from imulib.allan import gauss_markov_adev
-    >>> round(float(gauss_markov_adev(1.8926, sigma=1.0, tau_c_s=1.0)), 4)
+    >>> round(float(gauss_markov_adev(1.8926, sigma=1.0, corr_time_s=1.0)), 4)
     0.6174
     """
     tau = _check_tau(tau_s)
-    sigma, tau_c = float(sigma), float(tau_c_s)
+    sigma, tau_c = float(sigma), float(corr_time_s)
     if not (math.isfinite(sigma) and sigma > 0 and math.isfinite(tau_c) and tau_c > 0):
-        raise ValueError("sigma and tau_c_s must be finite and positive")
+        raise ValueError("sigma and corr_time_s must be finite and positive")
     u = tau / tau_c
     g = np.empty_like(u)
     small = u < 0.1
