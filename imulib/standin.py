@@ -12,7 +12,7 @@ the way the thesis's Arduino would have logged it: one line per sample,
 integers separated by one space (an Arduino ``Serial.print(v); Serial.print(' ')``
 loop). Moving and synthetic runs carry their ground truth in ``<name>.truth.csv`` beside
 the log. Every file is bit-identical from its seed (same NumPy/SciPy), and every
-stand-in has a data card (:meth:`StandIn.card`).
+stand-in has a data card (:mod:`imulib.datacards`).
 
 Everything here is **simulated — not the thesis's recording**.
 
@@ -29,18 +29,15 @@ Examples
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import io
 import math
 import os
-import platform
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import scipy
 
 from .error_model import (
     AccelErrorModel,
@@ -50,10 +47,8 @@ from .error_model import (
     lsm303d_accel,
     simulate_accel,
     simulate_gyro,
-    white_noise_sigma,
 )
-from .sensors import INT16_MIN
-from .units import DEG_PER_S, MICRO_G, MILLI_G, STANDARD_GRAVITY_MPS2
+from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "LOG_COLUMNS",
@@ -62,8 +57,6 @@ __all__ = [
     "StandInSignals",
     "STANDINS",
     "generate_all",
-    "write_cards",
-    "format_int_table",
 ]
 
 #: Columns of every stand-in log (the ``columns`` argument of :func:`imulib.logs.read_log`).
@@ -77,74 +70,14 @@ _ACCEL_FS_G = 2
 _GYRO_FS_DPS = 245
 
 
-# --- fast integer table writer -------------------------------------------------------------
+def _savetxt(table: np.ndarray, **options) -> bytes:
+    """What :func:`numpy.savetxt` writes for ``table`` (ASCII bytes)."""
+    buf = io.BytesIO()
+    np.savetxt(buf, table, **options)
+    return buf.getvalue()
 
 
-def _ascii_digits(values: np.ndarray) -> np.ndarray:
-    """Right-aligned ASCII of int64 values, one row each, NUL-padded on the left."""
-    v = np.asarray(values, dtype=np.int64)
-    mag = np.abs(v)
-    width = len(str(int(mag.max()))) + 1 if v.size else 2  # + the sign
-    buf = np.zeros((v.size, width), dtype=np.uint8)
-    rem = mag.copy()
-    ndig = np.zeros(v.size, dtype=np.int64)
-    for j in range(width - 1):
-        live = (rem > 0) | (j == 0)  # zero still prints one digit
-        buf[:, width - 1 - j] = np.where(live, (rem % 10).astype(np.uint8) + ord("0"), 0)
-        ndig += live
-        rem //= 10
-    neg = np.flatnonzero(v < 0)
-    buf[neg, width - 1 - ndig[neg]] = ord("-")
-    return buf
-
-
-# Every int16 value's text, looked up instead of recomputed for each of 5 million counts.
-_INT16_TEXT = _ascii_digits(np.arange(INT16_MIN, -INT16_MIN))
-
-
-def format_int_table(columns) -> bytes:
-    """Integers as text lines, one space between fields: what ``np.savetxt(fmt='%d')`` writes.
-
-    Vectorised (fixed-width NUL-padded byte blocks, then the NULs dropped); about 8×
-    faster than :func:`numpy.savetxt` on the 882,472-line static record.
-
-    Parameters
-    ----------
-    columns : sequence of 1-D integer arrays, equal lengths
-        int16 columns use a lookup table; others (timestamps) are converted digit by digit.
-
-    Returns
-    -------
-    bytes
-        ASCII, ``\\n`` after every line.
-
-    Examples
-    --------
-    >>> format_int_table([np.array([0, 10]), np.array([-32768, 7], dtype=np.int16)])
-    b'0 -32768\\n10 7\\n'
-    """
-    cols = [np.asarray(c) for c in columns]
-    if not cols:
-        raise ValueError("columns: need at least one column")
-    n = cols[0].shape[0]
-    for c in cols:
-        if c.ndim != 1 or c.shape[0] != n or not np.issubdtype(c.dtype, np.integer):
-            raise ValueError("columns: every column must be a 1-D integer array of equal length")
-    space = np.full((n, 1), ord(" "), dtype=np.uint8)
-    parts = []
-    for k, c in enumerate(cols):
-        if k:
-            parts.append(space)
-        if c.dtype == np.int16:
-            parts.append(_INT16_TEXT[c.astype(np.int64) - INT16_MIN])
-        else:
-            parts.append(_ascii_digits(c))
-    parts.append(np.full((n, 1), ord("\n"), dtype=np.uint8))
-    block = np.concatenate(parts, axis=1).ravel()
-    return block[block != 0].tobytes()
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
     # An interrupted `make data` must not leave a half-written file with the right name.
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_bytes(data)
@@ -385,21 +318,19 @@ class StandIn:
         data_dir = Path(data_dir)
         log = data_dir / self.filename
         log.parent.mkdir(parents=True, exist_ok=True)
-        columns = [sig.t_ms, *sig.accel.counts.T, *sig.gyro.counts.T]
-        _write_atomic(log, format_int_table(columns))
+        table = np.column_stack([sig.t_ms, sig.accel.counts, sig.gyro.counts])
+        write_atomic(log, _savetxt(table, fmt="%d", delimiter=" "))
         written = [log]
         if sig.truth is not None:
             truth = data_dir / self.truth_filename
-            buf = io.StringIO()
-            np.savetxt(
-                buf,
+            text = _savetxt(
                 sig.truth.to_numpy(),
                 fmt=TRUTH_FORMAT,
                 delimiter=",",
                 header=",".join(TRUTH_COLUMNS),
                 comments="",
             )
-            _write_atomic(truth, buf.getvalue().encode("ascii"))
+            write_atomic(truth, text)
             written.append(truth)
         return written
 
@@ -415,181 +346,6 @@ class StandIn:
         if self.truth_filename is None:
             raise ValueError(f"{self.name} has no truth file (the board is at rest)")
         return pd.read_csv(Path(data_dir) / self.truth_filename, dtype=np.float64)
-
-    def card(self) -> str:
-        """The data card (Markdown): provenance, parameters with units, seed, columns."""
-        return _card(self)
-
-
-def _versions():
-    try:
-        imulib_version = importlib.metadata.version("imulib")
-    except importlib.metadata.PackageNotFoundError:
-        imulib_version = "unknown (not installed)"
-    return {
-        "imulib": imulib_version,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "pandas": pd.__version__,
-        "python": platform.python_version(),
-    }
-
-
-def _fmt_vec(values, factor, unit, digits=4):
-    vals = ", ".join(f"{v / factor:+.{digits}g}" for v in values)
-    return f"({vals}) {unit}"
-
-
-def _model_rows(model):
-    """(term, value in datasheet units, value in SI) rows of a model's table."""
-    acc = isinstance(model, AccelErrorModel)
-    p = "mps2" if acc else "rads"
-    q, qu = (MILLI_G, "mg") if acc else (DEG_PER_S, "°/s")
-    si = "m/s²" if acc else "rad/s"
-    nd, ndu = (MICRO_G, "µg/√Hz") if acc else (DEG_PER_S, "°/s/√Hz")
-    bi, biu = (MICRO_G, "µg") if acc else (DEG_PER_S, "°/s")
-    mis = np.asarray(model.misalignment_rad)
-    off = [mis[i, j] for i in range(3) for j in range(3) if i != j]
-    rows = [
-        ("sensor, full scale", f"{model.sensor}, ±{model.full_scale:g} "
-         f"{'g' if acc else '°/s'}", f"LSB = {model.lsb_si:.6g} {si}"),
-        ("bias b (x, y, z)", _fmt_vec(getattr(model, f"bias_{p}"), q, qu),
-         _fmt_vec(getattr(model, f"bias_{p}"), 1, si, 6)),
-        ("scale factor S", _fmt_vec(model.scale_factor, 1e-2, "%"),
-         _fmt_vec(model.scale_factor, 1, "", 6).strip()),
-        ("misalignment M (xy, xz, yx, yz, zx, zy)", _fmt_vec(off, 1e-3, "mrad"),
-         _fmt_vec(off, 1, "rad", 6)),
-    ]  # fmt: skip
-    if not acc:
-        d = np.diag(np.asarray(model.g_sensitivity_rads_per_mps2))
-        rows.append(("g-sensitivity D (diagonal)",
-                     _fmt_vec(d, DEG_PER_S / STANDARD_GRAVITY_MPS2, "°/s per g"),
-                     _fmt_vec(d, 1, "rad/s per m/s²", 6)))  # fmt: skip
-    dens = getattr(model, f"noise_density_{p}_per_rthz")
-    rows += [
-        ("white noise density N", _fmt_vec(dens, nd, ndu), _fmt_vec(dens, 1, f"{si}/√Hz", 6)),
-        ("bias instability δb: GM σ", _fmt_vec(getattr(model, f"bias_instability_{p}"), bi, biu),
-         _fmt_vec(getattr(model, f"bias_instability_{p}"), 1, si, 6)),
-        ("bias instability δb: GM T_c", _fmt_vec(model.bias_corr_time_s, 1, "s"), ""),
-        ("random walk K", _fmt_vec(getattr(model, f"random_walk_{p}_per_rts"), 1, f"{si}/√s"),
-         ""),
-        ("scale instability δS: GM σ", _fmt_vec(model.scale_instability, 1e-6, "ppm"), ""),
-        ("scale instability δS: GM T_c", _fmt_vec(model.scale_corr_time_s, 1, "s"), ""),
-    ]  # fmt: skip
-    return rows
-
-
-def _card(s: StandIn) -> str:
-    dur = s.n_samples / s.rate_hz
-    lines = [
-        f"# Stand-in dataset `{s.name}`",
-        "",
-        "**Simulated — not the thesis's recording.** The thesis's own data were never "
-        "published; this file is generated by `imulib.standin` from the thesis's error "
-        "model (eqs. 3.3 and 3.5) with the LSM303D / L3GD20H datasheet parameters.",
-        "",
-        s.description,
-        "",
-        f"- Stands in for: {s.thesis or 'nothing in the thesis'}",
-        f"- Log: `data/{s.filename}`"
-        + (f"; ground truth: `data/{s.truth_filename}`" if s.truth_filename else ""),
-        f"- Samples: {s.n_samples:,} at {s.rate_hz:g} Hz ({dur:,.2f} s = {dur / 3600:.3f} h)",
-        f"- Rate: {s.why_rate}",
-        f"- Seed: `numpy.random.default_rng({s.seed})`, split with `Generator.spawn` into "
-        "motion, accelerometer and gyro streams (each error term has its own child stream)",
-        f"- Motion: `{s.motion}`"
-        + (
-            f", a = ({s.constant_accel_mps2[0]:+g}, {s.constant_accel_mps2[1]:+g}) m/s² "
-            "from rest at t = 0"
-            if s.motion == "constant-accel"
-            else ""
-        ),
-        "- Sensor frame: board flat on a table, z up, axes along the table's x and y; "
-        "no rotation (true angular rate 0). An accelerometer reads specific force, so the "
-        "true input is [a_x, a_y, +9.80665] m/s².",
-        "- Sensor model: "
-        + (
-            "white noise and the ADC only (ideal sensor otherwise)"
-            if s.ideal_sensor
-            else "the full presets below"
-        ),
-        "",
-        "## Regenerate and read",
-        "",
-        "```python",
-        "from imulib.standin import STANDINS",
-        f's = STANDINS["{s.name}"]',
-        's.generate("data")          # writes the files below, bit-identically',
-        'df = s.read("data")         # imulib.logs.read_log(path, **s.read_options)',
-        "```",
-        "",
-        f"`read_options`: `{s.read_options!r}`",
-        "",
-        "## Files and columns",
-        "",
-        f"`{s.filename}`: ASCII, no header, one line per sample, fields separated by one "
-        "space, integers only (as an Arduino `Serial.print` loop prints them):",
-        "",
-        "| column | unit | meaning |",
-        "|---|---|---|",
-        f"| `t_ms` | ms | `millis()`: k·{1000 / s.rate_hz:g} ms, k = 0, 1, … "
-        "(no jitter, no gaps) |",
-        "| `ax_counts` `ay_counts` `az_counts` | LSB (int16) | LSM303D OUT_X/Y/Z_A at ±2 g: "
-        "0.061 mg/LSB |",
-        "| `gx_counts` `gy_counts` `gz_counts` | LSB (int16) | L3GD20H OUT_X/Y/Z at ±245 °/s: "
-        "8.75 m°/s/LSB |",
-        "",
-    ]
-    if s.truth_filename:
-        lines += [
-            f"`{s.truth_filename}`: CSV with a header row, `{TRUTH_FORMAT}` floats, one row "
-            "per log line:",
-            "",
-            "| column | unit | meaning |",
-            "|---|---|---|",
-            "| `t_s` | s | time of the sample (t_ms / 1000) |",
-            "| `x_m` `y_m` | m | true position on the table (0 at t = 0) |",
-            "| `vx_mps` `vy_mps` | m/s | true velocity |",
-            "| `ax_mps2` `ay_mps2` | m/s² | true acceleration (the x, y input of the "
-            "accelerometer) |",
-            "",
-            "Position, velocity and acceleration are exact closed forms of the motion "
-            "(sums of raised-cosine pushes, or a constant), not numerical integrals.",
-            "",
-        ]
-    accel, gyro = s.accel_model, s.gyro_model
-    for title, model in (("Accelerometer", accel), ("Gyro", gyro)):
-        lines += [f"## {title} error model", "", "| term | value | SI |", "|---|---|---|"]
-        lines += [f"| {a} | {b} | {c} |" for a, b, c in _model_rows(model)]
-        lines.append("")
-    sig_a = white_noise_sigma(accel.noise_density_mps2_per_rthz[0], s.rate_hz)
-    sig_g = white_noise_sigma(gyro.noise_density_rads_per_rthz[0], s.rate_hz)
-    lines += [
-        "White noise per sample: σ = N·√f_s (the IEEE/Allan convention, so that the Allan "
-        f"deviation at τ = 1 s is N): {sig_a / MILLI_G:.4g} mg = {sig_a / accel.lsb_si:.3g} "
-        f"LSB (accelerometer), {sig_g / DEG_PER_S:.4g} °/s = {sig_g / gyro.lsb_si:.3g} LSB "
-        "(gyro). Reading the datasheet density as a one-sided PSD band-limited to f_s/2 "
-        "would give √2 less.",
-        "",
-        "From the datasheets (ST DocID023312 Rev 3 Table 3; DocID025065 Rev 2 Table 3): "
-        "noise densities, LSBs, int16 saturation, and the bounds the biases lie within "
-        "(±60 mg, ±25 °/s). Chosen (no datasheet value), documented in "
-        "`imulib.error_model.lsm303d_accel` / `l3gd20h_gyro`: the bias values themselves, "
-        "scale factors, misalignments, g-sensitivity, Gauss–Markov bias and scale "
-        "instabilities. Bias instability is a first-order Gauss–Markov approximation of "
-        "flicker noise (an Allan hump of height ≈ 0.62 σ near τ ≈ 1.89 T_c).",
-        "",
-        "## Provenance",
-        "",
-        "Generated by `imulib.standin` with: "
-        + ", ".join(f"{k} {v}" for k, v in _versions().items())
-        + ". Bit-identity needs the same NumPy (PCG64 and its normal sampler) and SciPy "
-        "(`lfilter`); the checksum manifest `data/MANIFEST.sha256` records the bytes.",
-        "",
-        "Licence: MIT (generated by imulib).",
-        "",
-    ]
-    return "\n".join(lines)
 
 
 _STATIC_RATE = (
@@ -699,8 +455,16 @@ STANDINS: dict[str, StandIn] = {
 }
 
 
-def generate_all(data_dir) -> list[Path]:
-    """Generate every stand-in's log and truth file under ``data_dir`` (about a few seconds).
+def generate_all(data_dir, n_samples: int | None = None) -> list[Path]:
+    """Generate every stand-in's log and truth file under ``data_dir`` (about ten seconds).
+
+    Parameters
+    ----------
+    data_dir : path-like
+        The data folder.
+    n_samples : int, optional
+        Write only the first ``n_samples`` samples of each run (tests); default: every run
+        in full.
 
     Returns
     -------
@@ -709,18 +473,7 @@ def generate_all(data_dir) -> list[Path]:
     """
     written = []
     for s in STANDINS.values():
-        written += s.generate(data_dir)
-    return written
-
-
-def write_cards(data_dir) -> list[Path]:
-    """Write each stand-in's data card to ``data_dir/standin/<name>.md``."""
-    written = []
-    for s in STANDINS.values():
-        path = Path(data_dir) / s.card_filename
-        path.parent.mkdir(parents=True, exist_ok=True)
-        _write_atomic(path, s.card().encode("utf-8"))
-        written.append(path)
+        written += s.generate(data_dir, n_samples)
     return written
 
 
@@ -730,14 +483,10 @@ def _main(argv=None) -> int:
     )
     parser.add_argument("data_dir", type=Path, help="data folder (files go to <dir>/standin/)")
     parser.add_argument("--only", action="append", choices=sorted(STANDINS), help="one dataset")
-    parser.add_argument("--cards", action="store_true", help="also write the data cards")
     args = parser.parse_args(argv)
     for name in args.only or STANDINS:
         for p in STANDINS[name].generate(args.data_dir):
             print(f"wrote {p} ({p.stat().st_size:,} bytes)")
-    if args.cards:
-        for p in write_cards(args.data_dir):
-            print(f"wrote {p}")
     return 0
 
 

@@ -1,10 +1,9 @@
 """Tests of imulib.standin: bit-identical generation, the log format, decoding, truth.
 
-Sources of expected values: np.savetxt(fmt="%d") as an independent writer of the same
-text; imulib.logs.read_log as the decoder (decoded = counts·LSB, within ½ LSB of the
-simulated analogue output, the rounding of imulib.sensors.si_to_counts); closed-form
-kinematics (velocity the derivative of position; central differences err by at most
-Δt²/6·max|x‴|); sampling theory for noise statistics (5 standard errors).
+Sources of expected values: imulib.logs.read_log as the decoder (decoded = counts·LSB,
+within ½ LSB of the simulated analogue output, the rounding of imulib.sensors.si_to_counts);
+closed-form kinematics (velocity the derivative of position; central differences err by at
+most Δt²/6·max|x‴|); sampling theory for noise statistics (5 standard errors).
 """
 
 import math
@@ -13,14 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from imulib.datacards import card as data_card
 from imulib.error_model import white_noise_sigma
 from imulib.logs import read_log
 from imulib.standin import (
     LOG_COLUMNS,
     STANDINS,
     TRUTH_COLUMNS,
-    StandIn,
-    format_int_table,
     generate_all,
 )
 from imulib.units import STANDARD_GRAVITY_MPS2
@@ -83,17 +81,6 @@ def test_log_format_is_integers_with_millis_timestamps(tmp_path):
     assert rows.shape == (SMALL, 7)
     np.testing.assert_array_equal(rows[:, 0], np.arange(SMALL) * 10)  # 100 Hz: 10 ms apart
     assert rows[:, 1:].min() >= -32768 and rows[:, 1:].max() <= 32767
-
-
-def test_format_int_table_matches_numpy_savetxt(tmp_path):
-    rng = np.random.default_rng(0)
-    t = np.cumsum(rng.integers(1, 30, 1000))
-    cols = [t] + [rng.integers(-32768, 32768, 1000).astype(np.int16) for _ in range(3)]
-    cols[1][:4] = [-32768, 32767, 0, -1]
-    np.savetxt(tmp_path / "ref.txt", np.column_stack(cols), fmt="%d")
-    assert format_int_table(cols) == (tmp_path / "ref.txt").read_bytes()
-    with pytest.raises(ValueError, match="integer"):
-        format_int_table([np.zeros(3)])
 
 
 @pytest.mark.parametrize("name", ["static-882472", "moving-2000", "synthetic-constant-accel"])
@@ -188,11 +175,9 @@ def test_static_record_reads_one_g_up_with_the_preset_errors():
     assert np.all(np.abs(sig.accel.decoded_si.mean(axis=0) - expected) < slack)
 
 
-def test_generate_all_writes_every_file(tmp_path, monkeypatch):
+def test_generate_all_writes_every_file(tmp_path):
     # Shrink the runs so that this stays fast; the code path is the same.
-    original = StandIn.generate
-    monkeypatch.setattr(StandIn, "generate", lambda self, d: original(self, d, n_samples=50))
-    paths = generate_all(tmp_path)
+    paths = generate_all(tmp_path, n_samples=50)
     expected = {s.filename for s in STANDINS.values()}
     expected |= {s.truth_filename for s in STANDINS.values() if s.truth_filename}
     assert {p.relative_to(tmp_path).as_posix() for p in paths} == expected
@@ -200,7 +185,7 @@ def test_generate_all_writes_every_file(tmp_path, monkeypatch):
 
 def test_cards_say_simulated_and_carry_the_parameters():
     for name, s in STANDINS.items():
-        card = s.card()
+        card = data_card(s)
         assert "Simulated — not the thesis's recording" in card
         assert f"default_rng({s.seed})" in card and f"{s.rate_hz:g} Hz" in card
         assert f"{s.n_samples:,}" in card
@@ -208,7 +193,7 @@ def test_cards_say_simulated_and_carry_the_parameters():
         assert "0.011" in card and "°/s/√Hz" in card  # L3GD20H noise density
         assert f"numpy {np.__version__}" in card
         path = CARDS / f"{name}.md"
-        assert path.exists(), f"data card {path} missing: run imulib.standin.write_cards"
+        assert path.exists(), f"data card {path} missing: run python -m imulib.datacards data"
         assert (
             path.read_text(encoding="utf-8").split("## Provenance")[0]
             == card.split("## Provenance")[0]
