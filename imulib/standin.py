@@ -342,7 +342,11 @@ class StandIn:
         return read_log(Path(data_dir) / self.filename, opts.pop("format"), **opts)
 
     def read_truth(self, data_dir) -> pd.DataFrame:
-        """Read the ground-truth CSV (columns :data:`TRUTH_COLUMNS`, SI)."""
+        """Read the ground-truth CSV under ``data_dir`` (columns :data:`TRUTH_COLUMNS`, SI).
+
+        Not checked against the manifest: for the compendium's data use
+        :func:`imulib.datasets.load_truth`, which verifies the checksum first.
+        """
         if self.truth_filename is None:
             raise ValueError(f"{self.name} has no truth file (the board is at rest)")
         return pd.read_csv(Path(data_dir) / self.truth_filename, dtype=np.float64)

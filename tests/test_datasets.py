@@ -122,3 +122,31 @@ def test_verify_regenerates_missing_and_corrupt_standins(tmp_path):
     assert "generated  data/standin/moving-2000.log (+ truth)" in report
     assert sum(line.startswith("generated") for line in report) == 2
     assert sum(line.startswith("ok") for line in report) == len(datasets.read_manifest())
+
+
+def test_load_truth_is_the_simulated_truth():
+    # The truth CSV is written from the stand-in's closed-form motion (imulib.standin); read
+    # back through the registry it equals the simulation to the 10 significant digits of its
+    # "%.9e" format.
+    truth = datasets.load_truth("moving-2000")
+    simulated = datasets.DATASETS["moving-2000"].standin.simulate().truth
+    assert list(truth.columns) == list(simulated.columns)
+    np.testing.assert_allclose(truth.to_numpy(), simulated.to_numpy(), rtol=1e-9, atol=1e-15)
+    assert truth.attrs["dataset"] == "moving-2000"
+
+
+def test_load_truth_verifies_the_checksum(tmp_path, monkeypatch):
+    shutil.copytree(datasets.DATA_DIR / "standin", tmp_path / "data" / "standin")
+    shutil.copy(datasets.MANIFEST, tmp_path / "data" / "MANIFEST.sha256")
+    truth = tmp_path / "data" / "standin" / "moving-2000.truth.csv"
+    truth.write_text(truth.read_text().replace("e-02", "e-03", 1))
+    monkeypatch.setattr(datasets, "DATA_DIR", tmp_path / "data")
+    with pytest.raises(datasets.DataError, match=r"moving-2000.truth.csv is corrupt"):
+        datasets.load_truth("moving-2000")
+
+
+def test_load_truth_of_a_record_without_truth():
+    with pytest.raises(ValueError, match="no ground truth; these have: moving-2000"):
+        datasets.load_truth("static-882472")
+    with pytest.raises(ValueError, match="no ground truth"):
+        datasets.load_truth(REAL)
