@@ -18,6 +18,8 @@ dependencies:
   - pytest=9.2.0
   - ruff=0.17.7
   - pip:
+      # filterpy and allantools: reference implementations for the tests, benchmarks and
+      # chapters (dev extra of pyproject.toml); imulib itself never imports them.
       - filterpy==1.4.5
       - allantools==2024.6
       - papermill==2.7.0

@@ -1,6 +1,8 @@
 """The three package lists (pyproject ranges, the hash lock, environment.yml) agree."""
 
 import re
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -62,3 +64,25 @@ def test_environment_yml_lists_the_same_packages_and_versions():
 def test_build_backend_is_pinned_too():
     text = (ROOT / "requirements/build.txt").read_text()
     assert re.search(r"^setuptools==\S+ \\\n\s+--hash=sha256:", text, re.M)
+
+
+def test_imulib_never_imports_the_reference_implementations():
+    # filterpy and allantools are dev/test dependencies (pyproject's dev extra): importing
+    # every module of the package must not load them.
+    code = (
+        "import importlib, pkgutil, sys, imulib\n"
+        "for m in pkgutil.walk_packages(imulib.__path__, 'imulib.'):\n"
+        "    if not m.name.endswith('__main__'):\n"
+        "        importlib.import_module(m.name)\n"
+        "print(sorted({k.split('.')[0] for k in sys.modules} & {'filterpy', 'allantools'}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_reference_implementations_are_dev_dependencies_only():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    runtime = {canonicalize_name(Requirement(r).name) for r in project["dependencies"]}
+    dev = {canonicalize_name(Requirement(r).name) for r in project["optional-dependencies"]["dev"]}
+    assert {"filterpy", "allantools"} <= dev
+    assert not {"filterpy", "allantools"} & runtime
