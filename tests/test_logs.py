@@ -1,4 +1,9 @@
-"""imulib.read_log on fixtures written from the documented print formats (DIGEST.md)."""
+"""imulib.read_log on fixtures written in the print formats of the Pololu Arduino examples.
+
+The formats are those of the example sketches of Pololu's LSM303, L3G and MinIMU-9 AHRS
+Arduino libraries (the boards of thesis §3.1): ``A: %6d %6d %6d    M: %6d %6d %6d`` and the
+others listed in :func:`imulib.read_log`; the sensitivities are the ST datasheets'.
+"""
 
 import numpy as np
 import pytest
