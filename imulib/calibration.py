@@ -25,7 +25,8 @@ force, 1 g pointing up. Two classical ways to exploit it:
 
 Both report standard errors from the linearised least-squares covariance scaled by the
 residual variance, σ̂²·(JᵀJ)⁻¹ (Seber & Wild 1989, ch. 2), unless the measurement noise is
-given.
+given. (Slightly over 500 lines: the two methods share the result type, the parameter layout
+and the covariance, and are read side by side.)
 
 References
 ----------

@@ -23,6 +23,9 @@ Two process-noise forms are offered, because the thesis names one and prints the
 
 The two are not interchangeable: the same number means different things in each.
 
+(Slightly over 500 lines: both models, their process-noise forms and the observability test
+that explains their unobservable states belong together.)
+
 References
 ----------
 Y. Bar-Shalom, X. R. Li, T. Kirubarajan, *Estimation with Applications to Tracking and
