@@ -299,10 +299,10 @@ def _filter(
     P = P0
     h = N  # first step of the constant-gain tail (N: none)
     for k in range(N):
-        # Predict.
+        # Predict (thesis eqs. 4.8-4.9): x⁻ = F x, P⁻ = F P Fᵀ + Q. The rows of x are runs.
         P_prior = F @ P @ FT + Q
         x_prior = x @ FT
-        # Update.
+        # Update (eqs. 4.10-4.13): S, K, and P in Joseph form; then x = x⁻ + K (z − H x⁻).
         if complete is None or complete[k]:
             P, K, S, S_inv = update_covariance(P_prior, H, R, I)
             nu = zT[:, :, k] - x_prior @ HT
