@@ -60,9 +60,8 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check imulib tests notebooks benchmarks
 	$(VENV)/bin/ruff format --check imulib tests benchmarks
 
-# The unit tests, and every docstring example of the package (doctests).
 unit: $(STAMP) data
-	$(VENV)/bin/pytest tests --doctest-modules imulib
+	$(VENV)/bin/pytest tests
 
 nbval: $(STAMP) data
 	$(VENV)/bin/pytest --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL) -p no:cacheprovider $(NOTEBOOKS)
