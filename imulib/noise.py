@@ -56,6 +56,7 @@ __all__ = ["gauss_markov", "random_walk", "white_noise", "white_noise_sigma"]
 
 
 def check_common(n_samples, rate_hz, rng):
+    """Check the arguments every generator here takes: a sample count, a rate, a Generator."""
     if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer):
         raise TypeError(f"n_samples must be an integer, got {type(n_samples).__name__}")
     if n_samples < 1:
@@ -88,7 +89,7 @@ def _shape(out, scalar):
 def white_noise_sigma(noise_density, rate_hz: float) -> float | np.ndarray:
     """Per-sample standard deviation of white noise of density N sampled at f_s: N·√f_s.
 
-    The IEEE/Allan convention (module notes): it makes σ_Allan(1 s) = N. The band-limited
+    The IEEE/Allan convention (module docstring): it makes σ_Allan(1 s) = N. The band-limited
     one-sided-PSD reading would give N·√(f_s/2), smaller by √2.
 
     Parameters

@@ -163,8 +163,8 @@ class AccelErrorModel(_ModelMixin):
         axis j (small angles); zero diagonal. Six values are E_xy, E_xz, E_yx, E_yz, E_zx,
         E_zy (thesis eq. 3.3).
     noise_density_mps2_per_rthz : float or (3,)
-        White-noise density N, m/s²/√Hz (IEEE convention: σ_sample = N·√f_s; see the
-        module notes). 150 µg/√Hz = ``150 * MICRO_G``.
+        White-noise density N, m/s²/√Hz (IEEE convention: σ_sample = N·√f_s; see
+        :mod:`imulib.noise`). 150 µg/√Hz = ``150 * MICRO_G``.
     bias_instability_mps2 : float or (3,)
         Steady-state σ of the Gauss–Markov bias δb, m/s².
     bias_corr_time_s : float or (3,)

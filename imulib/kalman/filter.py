@@ -371,7 +371,7 @@ def run(
     z : ndarray, shape (N, m) or (N,)
         Measurements in SI units of the measured quantities (m, m/s or m/s²), one row per step;
         a 1-D array is allowed when the model measures a single component. NaN marks a missing
-        component (see the module docstring).
+        component (see :mod:`imulib.kalman`).
     x0 : ndarray, shape (n,)
         Initial state estimate (before the first prediction).
     P0 : ndarray, shape (n, n)
