@@ -1,7 +1,7 @@
 """Sensor registry and decoders: register bytes → int16 counts → SI units, and back.
 
 The registry holds the numbers of the ST datasheets for the sensors of the Pololu
-MinIMU-9 boards (thesis §3.1, Table 3.1; DIGEST.md "Sensor facts"). Every value is
+MinIMU-9 boards (thesis §3.1, Table 3.1). Every value is
 kept in the datasheet's own unit (g, °/s, gauss per LSB) *and* exposed in SI, because
 the datasheet unit is what a reader checks against the PDF and SI is what the rest of
 ``imulib`` computes in.
@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
+
 __all__ = [
     "STANDARD_GRAVITY_MPS2",
     "TESLA_PER_GAUSS",
@@ -35,12 +37,6 @@ __all__ = [
     "adc_to_acceleration",
 ]
 
-#: Standard gravity, m/s² (CGPM 1901; ISO 80000-3). Datasheets state accelerations in g₀.
-STANDARD_GRAVITY_MPS2 = 9.80665
-#: 1 gauss = 1e-4 tesla (exact, by definition of the CGS unit).
-TESLA_PER_GAUSS = 1e-4
-#: Degrees to radians.
-RAD_PER_DEG = np.pi / 180.0
 INT16_MIN = -32768
 INT16_MAX = 32767
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from imulib import datasets
-from imulib.sensors import STANDARD_GRAVITY_MPS2
+from imulib.units import STANDARD_GRAVITY_MPS2
 
 REAL = "minimu9v5-rotation"
 
@@ -30,8 +30,9 @@ def test_real_recording_checksum_and_size():
 
 
 def test_real_recording_at_rest_reads_one_g():
-    # |a| at rest within 1 g ± 60 mg (the LSM303D zero-g offset, DIGEST.md; the LSM6DS33's
-    # own typical offset, ±40 mg, is tighter still). Still windows read off the recording.
+    # |a| at rest within 1 g ± 60 mg (the LSM303D zero-g offset, DocID023312 Table 3; the
+    # LSM6DS33's own typical offset, ±40 mg in DocID026899 Table 3, is tighter still). Still
+    # windows read off the recording.
     df = datasets.load(REAL)
     norm_g = np.linalg.norm(df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(), axis=1)
     norm_g /= STANDARD_GRAVITY_MPS2
@@ -122,3 +123,31 @@ def test_verify_regenerates_missing_and_corrupt_standins(tmp_path):
     assert "generated  data/standin/moving-2000.log (+ truth)" in report
     assert sum(line.startswith("generated") for line in report) == 2
     assert sum(line.startswith("ok") for line in report) == len(datasets.read_manifest())
+
+
+def test_load_truth_is_the_simulated_truth():
+    # The truth CSV is written from the stand-in's closed-form motion (imulib.standin); read
+    # back through the registry it equals the simulation to the 10 significant digits of its
+    # "%.9e" format.
+    truth = datasets.load_truth("moving-2000")
+    simulated = datasets.DATASETS["moving-2000"].standin.simulate().truth
+    assert list(truth.columns) == list(simulated.columns)
+    np.testing.assert_allclose(truth.to_numpy(), simulated.to_numpy(), rtol=1e-9, atol=1e-15)
+    assert truth.attrs["dataset"] == "moving-2000"
+
+
+def test_load_truth_verifies_the_checksum(tmp_path, monkeypatch):
+    shutil.copytree(datasets.DATA_DIR / "standin", tmp_path / "data" / "standin")
+    shutil.copy(datasets.MANIFEST, tmp_path / "data" / "MANIFEST.sha256")
+    truth = tmp_path / "data" / "standin" / "moving-2000.truth.csv"
+    truth.write_text(truth.read_text().replace("e-02", "e-03", 1))
+    monkeypatch.setattr(datasets, "DATA_DIR", tmp_path / "data")
+    with pytest.raises(datasets.DataError, match=r"moving-2000.truth.csv is corrupt"):
+        datasets.load_truth("moving-2000")
+
+
+def test_load_truth_of_a_record_without_truth():
+    with pytest.raises(ValueError, match="no ground truth; these have: moving-2000"):
+        datasets.load_truth("static-882472")
+    with pytest.raises(ValueError, match="no ground truth"):
+        datasets.load_truth(REAL)

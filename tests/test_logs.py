@@ -1,11 +1,17 @@
-"""imulib.read_log on fixtures written from the documented print formats (DIGEST.md)."""
+"""imulib.read_log on fixtures written in the print formats of the Pololu Arduino examples.
+
+The formats are those of the example sketches of Pololu's LSM303, L3G and MinIMU-9 AHRS
+Arduino libraries (the boards of thesis §3.1): ``A: %6d %6d %6d    M: %6d %6d %6d`` and the
+others listed in :func:`imulib.read_log`; the sensitivities are the ST datasheets'.
+"""
 
 import numpy as np
 import pytest
 
 import imulib
 from imulib import LogFormatError, read_log
-from imulib.sensors import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, sensor
+from imulib.sensors import sensor
+from imulib.units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 
 ACC_LSB = sensor("LSM303D-accel").sensitivity_si(2)  # 0.061 mg/LSB
 MAG_LSB = sensor("LSM303D-mag").sensitivity_si(4)  # 0.160 mgauss/LSB, in T
