@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .datasets import read_manifest, sha256_of
+from .checksums import read_manifest, sha256_of
 from .plotting import RMS_TOLERANCE, image_rms
 
 __all__ = [
