@@ -1,7 +1,8 @@
 """The figure map (thesis figure → notebook → file → status) and the figure checksums.
 
 ``figures/FIGURES.csv`` is the machine-readable map: one row per thesis figure
-(Şekil 2.1 … 5.32) with columns ``figure,title,notebook,file,status``. The README's
+(Şekil 2.1 … 5.32) with columns ``figure,title,notebook,file,status,counterpart``
+(``counterpart``: the figure that runs the same analysis on real public data, if any). The README's
 table is generated from it (``python -m imulib.figures readme``), and the tests
 check that the two agree.
 
@@ -40,10 +41,13 @@ STATUSES = {
     "real": "reproduced on real public data",
     "simulated": "reproduced on the simulated stand-in",
     "real+simulated": "reproduced on real data and on the stand-in",
+    "theory": "closed form, no data",
     "diagram": "diagram or photograph: not reproduced",
     "not-yet": "chapter not written yet",
 }
-COLUMNS = ["figure", "title", "notebook", "file", "status"]
+COLUMNS = ["figure", "title", "notebook", "file", "status", "counterpart"]
+#: Statuses of a figure that the compendium draws (it must list a file).
+DRAWN = ("real", "simulated", "real+simulated", "theory")
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,7 @@ class FigureEntry:
     notebook: str
     file: str
     status: str
+    counterpart: str
 
 
 def read_map(path: Path = MAP_FILE) -> list[FigureEntry]:
@@ -77,8 +82,10 @@ def read_map(path: Path = MAP_FILE) -> list[FigureEntry]:
                 raise ValueError(f"{path}, line {line}: unknown status {entry.status!r}")
             if entry.figure in seen:
                 raise ValueError(f"{path}, line {line}: figure {entry.figure} listed twice")
-            if entry.status in ("real", "simulated", "real+simulated") and not entry.file:
+            if entry.status in DRAWN and not entry.file:
                 raise ValueError(f"{path}, line {line}: a reproduced figure needs a file")
+            if entry.counterpart and entry.status not in DRAWN:
+                raise ValueError(f"{path}, line {line}: a counterpart needs a drawn figure")
             seen.add(entry.figure)
             entries.append(entry)
     return entries
@@ -87,13 +94,14 @@ def read_map(path: Path = MAP_FILE) -> list[FigureEntry]:
 def readme_table(entries: list[FigureEntry]) -> str:
     """The figure map as a Markdown table (the README's copy)."""
     lines = [
-        "| Şekil | title | notebook | file | status |",
-        "|---|---|---|---|---|",
+        "| Şekil | title | notebook | file | status | real-data counterpart |",
+        "|---|---|---|---|---|---|",
     ]
     for e in entries:
         nb = f"[{e.notebook}](notebooks/{e.notebook})" if e.notebook else ""
         file = f"[{e.file}](figures/{e.file})" if e.file else "—"
-        lines.append(f"| {e.figure} | {e.title} | {nb} | {file} | {STATUSES[e.status]} |")
+        other = f"[{e.counterpart}](figures/{e.counterpart})" if e.counterpart else "—"
+        lines.append(f"| {e.figure} | {e.title} | {nb} | {file} | {STATUSES[e.status]} | {other} |")
     return "\n".join(lines)
 
 

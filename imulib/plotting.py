@@ -3,7 +3,10 @@
 A figure is saved under ``figures/`` with the thesis figure number in its name
 (``fig-5.13.png`` is "Şekil 5.13"), with a corner label saying how it was made:
 ``real`` (a public recording), ``simulated`` (the stand-in built from the thesis's
-error model) or ``theory``. PNG metadata that would change from run to run or machine
+error model), ``simulated-ideal`` (an ideal sensor: white noise and the ADC only, the
+thesis's synthetic data) or ``theory`` (a closed form, no data). A thesis figure is drawn
+with :func:`thesis_figure`, which takes its caption from ``figures/FIGURES.csv``.
+PNG metadata that would change from run to run or machine
 to machine (the Matplotlib version string) is stripped, so ``make figures`` twice gives
 the same bytes.
 """
@@ -11,12 +14,24 @@ the same bytes.
 from __future__ import annotations
 
 import os
+import textwrap
+from functools import lru_cache
 from pathlib import Path
 
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 
-__all__ = ["STYLE", "use_style", "save_figure", "label_provenance", "PROVENANCE"]
+__all__ = [
+    "STYLE",
+    "use_style",
+    "save_figure",
+    "label_provenance",
+    "PROVENANCE",
+    "thesis_caption",
+    "thesis_title",
+    "thesis_figure",
+    "finish",
+]
 
 #: rcParams shared by every chapter. DejaVu Sans ships with Matplotlib, so text renders
 #: the same on every machine; Turkish letters (ş, ğ, ı) are in it.
@@ -40,6 +55,7 @@ STYLE = {
 PROVENANCE = {
     "real": "real public recording",
     "simulated": "simulated stand-in (thesis error model)",
+    "simulated-ideal": "simulated ideal sensor (white noise and ADC only)",
     "real+simulated": "real recording and simulated stand-in",
     "theory": "closed form, no data",
 }
@@ -100,3 +116,114 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
 def close(fig) -> None:
     """Close a figure after it has been shown and saved (keeps notebook memory flat)."""
     plt.close(fig)
+
+
+@lru_cache(maxsize=1)
+def _captions() -> dict[str, str]:
+    from .figures import read_map  # the figure map is tooling; read it only when asked
+
+    return {e.figure: e.title for e in read_map()}
+
+
+def thesis_caption(number: str) -> str:
+    """The caption of thesis figure ``number`` ("5.13"), as ``figures/FIGURES.csv`` gives it.
+
+    Raises
+    ------
+    KeyError
+        If the map has no such figure.
+    """
+    try:
+        return _captions()[str(number)]
+    except KeyError:
+        raise KeyError(f"figure {number} is not in figures/FIGURES.csv") from None
+
+
+def thesis_title(number: str, detail: str | None = None, width: int = 78) -> str:
+    """``"Fig. <number> — <caption>"``, wrapped to ``width`` characters, plus ``detail``."""
+    text = textwrap.fill(f"Fig. {number} — {thesis_caption(number)}", width)
+    return text if detail is None else f"{text}\n{detail}"
+
+
+def finish(fig, name: str, figures_dir=None, provenance: str | None = None, show: bool = True):
+    """Lay out, save (:func:`save_figure`), show inline and close ``fig``; returns the path."""
+    fig.tight_layout()
+    path = save_figure(fig, name, figures_dir, provenance=provenance)
+    if show:
+        plt.show()
+    close(fig)
+    return path
+
+
+def _thinned(n: int) -> slice:
+    # Every sample up to 10,000, else every 5th…: a 700-pixel line looks the same, and draws faster.
+    return slice(None, None, max(1, n // 10_000))
+
+
+def thesis_figure(
+    number: str,
+    panels,
+    *,
+    provenance: str,
+    figures_dir=None,
+    detail: str | None = None,
+    xlabel: str = "iteration",
+    xscale: str = "linear",
+    size=(7.0, None),
+    show: bool = True,
+):
+    """Draw, save and show thesis figure ``number`` from a list of panels.
+
+    Parameters
+    ----------
+    number : str
+        Thesis figure number, e.g. ``"5.13"``; the file is ``fig-<number>.png`` and the
+        title is the caption in ``figures/FIGURES.csv`` (:func:`thesis_title`).
+    panels : list of dict
+        One dict per stacked panel (shared x axis), with keys ``lines`` — a list of
+        ``(x, y, kwargs)`` passed to ``Axes.plot`` (long series are thinned for drawing
+        only) — and optionally ``band`` — ``(x, low, high, kwargs)`` for ``fill_between``
+        —, ``hlines`` — ``(y, kwargs)`` for ``axhline`` —, ``vlines``, ``ylabel``,
+        ``yscale`` and ``legend`` (kwargs of ``Axes.legend``).
+    provenance : str
+        A key of :data:`PROVENANCE` (the corner stamp).
+    figures_dir : path-like, optional
+        As in :func:`save_figure`.
+    detail : str, optional
+        A line under the caption (data set, tuning).
+    xlabel, xscale : str
+        Label and scale of the shared x axis.
+    size : (float, float or None)
+        Figure size in inches; height None: 2.3 + 2.1 per panel.
+    show : bool
+        Show the figure inline before closing it.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    width, height = size
+    height = 2.3 + 2.1 * len(panels) if height is None else height
+    if len(panels) == 1 and size[1] is None:
+        height = 4.0 + (0.3 if detail else 0.0)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(width, height), sharex=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        if "band" in panel:
+            x, low, high, kwargs = panel["band"]
+            sel = _thinned(len(x))
+            ax.fill_between(x[sel], low[sel], high[sel], **{"lw": 0, **kwargs})
+        for x, y, kwargs in panel.get("lines", ()):
+            sel = _thinned(len(x))
+            ax.plot(x[sel], y[sel], **kwargs)
+        for y, kwargs in panel.get("hlines", ()):
+            ax.axhline(y, **kwargs)
+        for x, kwargs in panel.get("vlines", ()):
+            ax.axvline(x, **kwargs)
+        ax.set_yscale(panel.get("yscale", "linear"))
+        ax.set_xscale(xscale)
+        ax.set_ylabel(panel.get("ylabel", ""))
+        ax.legend(**{"fontsize": 8, **panel.get("legend", {})})
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[0, 0].set_title(thesis_title(number, detail), fontsize=9.5)
+    return finish(fig, f"fig-{number}", figures_dir, provenance, show)

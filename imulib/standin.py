@@ -189,10 +189,19 @@ def _pushes_kinematics(t_s, pushes):
 
 
 # moving-2000 follows the thesis's description of Figs 5.9–5.12: x decreasing linearly;
-# y negative until about iteration 800, then back the other way.
+# y negative until about iteration 800, then back the other way. The board lies still for
+# the first 5 s (250 samples), long enough to estimate the bias from them to σ/√250.
 _SCRIPTED = {
-    "x": (_Push(1.0, 2.0, -0.020), _Push(36.0, 2.0, +0.020)),
-    "y": (_Push(1.0, 2.0, -0.010), _Push(15.0, 2.0, +0.020), _Push(36.0, 2.0, -0.010)),
+    "x": (_Push(5.0, 2.0, -0.020), _Push(36.0, 2.0, +0.020)),
+    "y": (_Push(5.0, 2.0, -0.010), _Push(15.0, 2.0, +0.020), _Push(36.0, 2.0, -0.010)),
+}
+
+# moving-50000 tests the thesis's "linear position over 50,000 iterations" (Fig. 5.19): after
+# a 10 s still lead-in the board is set to a slow constant pace and kept there for 16 minutes
+# (x: −0.9 mm/s, y: +0.5 mm/s, i.e. −0.88 m and +0.49 m on a table), then stopped.
+_LINEAR = {
+    "x": (_Push(10.0, 2.0, -0.0009), _Push(986.0, 2.0, +0.0009)),
+    "y": (_Push(10.0, 2.0, +0.0005), _Push(986.0, 2.0, -0.0005)),
 }
 
 
@@ -251,8 +260,8 @@ class StandIn:
     seed : int
         Seed of :func:`numpy.random.default_rng`; the run's only source of randomness.
     motion : str
-        ``"rest"`` (flat, z up), ``"scripted-slide"``, ``"random-slide"`` or
-        ``"constant-accel"``.
+        ``"rest"`` (flat, z up), ``"scripted-slide"`` (moving-2000), ``"linear-slide"``
+        (moving-50000: one constant pace), ``"random-slide"`` or ``"constant-accel"``.
     description : str
         One paragraph for a reader: what it stands in for, how it moves.
     constant_accel_mps2 : tuple of float
@@ -263,6 +272,9 @@ class StandIn:
         :func:`~imulib.error_model.l3gd20h_gyro`).
     why_rate : str
         Why this rate (for the data card).
+    still_s : float
+        The board lies still for the first ``still_s`` seconds (moving runs): the lead-in
+        from which a user estimates the bias before integrating (chapters 3 and 4).
     """
 
     name: str
@@ -276,6 +288,7 @@ class StandIn:
     constant_accel_mps2: tuple = (0.0, 0.0)
     ideal_sensor: bool = False
     thesis: str = field(default="")
+    still_s: float = 0.0
 
     @property
     def filename(self) -> str:
@@ -327,6 +340,8 @@ class StandIn:
             return tuple(out)
         if self.motion == "scripted-slide":
             return tuple(_pushes_kinematics(t_s, _SCRIPTED[ax]) for ax in "xy")
+        if self.motion == "linear-slide":
+            return tuple(_pushes_kinematics(t_s, _LINEAR[ax]) for ax in "xy")
         if self.motion == "random-slide":
             # Drawn for the full nominal run, so that a shorter run is its beginning.
             duration = self.n_samples / self.rate_hz
@@ -505,6 +520,12 @@ def _card(s: StandIn) -> str:
             "from rest at t = 0"
             if s.motion == "constant-accel"
             else ""
+        )
+        + (
+            f"; still for the first {s.still_s:g} s ({round(s.still_s * s.rate_hz)} samples), "
+            "the lead-in from which chapters 3 and 4 estimate the bias"
+            if s.still_s
+            else ""
         ),
         "- Sensor frame: board flat on a table, z up, axes along the table's x and y; "
         "no rotation (true angular rate 0). An accelerometer reads specific force, so the "
@@ -633,15 +654,17 @@ STANDINS: dict[str, StandIn] = {
             seed=20170002,
             motion="scripted-slide",
             description=(
-                "The board is slid by hand across a table for 40 s. x: a push to −2 cm/s at "
-                "t = 1–3 s, a steady slide, a stop at 36–38 s (position decreases linearly, "
-                "as the thesis says of Fig. 5.9). y: −1 cm/s from t = 1–3 s, reversed to "
+                "The board lies still for 5 s (the lead-in from which the bias is estimated), "
+                "then is slid by hand across a table. x: a push to −2 cm/s at "
+                "t = 5–7 s, a steady slide, a stop at 36–38 s (position decreases linearly, "
+                "as the thesis says of Fig. 5.9). y: −1 cm/s from t = 5–7 s, reversed to "
                 "+1 cm/s at 15–17 s (around iteration 800, as the thesis describes Fig. "
                 "5.10), stopped at 36–38 s. Pushes are raised-cosine pulses peaking at 0.02 m/s² "
                 "(2 mg, about twice the white noise of one sample)."
             ),
             why_rate=_MOVING_RATE,
-            thesis="the moving run of 2,000 iterations, Figs 5.9–5.18",
+            thesis="the moving run of 2,000 iterations, Figs 5.9–5.18 and Wiener Figs 5.29–5.32",
+            still_s=5.0,
         ),
         StandIn(
             name="moving-50000",
@@ -649,17 +672,18 @@ STANDINS: dict[str, StandIn] = {
             n_samples=50_000,
             rate_hz=50.0,
             seed=20170003,
-            motion="random-slide",
+            motion="linear-slide",
             description=(
-                "The board is slid around a table by hand for 1,000 s (16.7 min): every "
-                "5–20 s a smooth 1–3 s push (raised cosine) changes the pace to a new "
-                "velocity drawn from N(0, 1.5 cm/s) − x/(20 s), clipped to ±3 cm/s, which "
-                "keeps the board within about ±0.6 m of its start; at the end it is brought "
-                "to rest. Peak accelerations are at most 0.12 m/s² (12 mg); positions are "
-                "piecewise linear in time with smooth corners."
+                "A scripted motion that can test the thesis's statement that the position "
+                "over 50,000 iterations is linear (Fig. 5.19): the board lies still for 10 s "
+                "(the bias lead-in), is pushed within 2 s to a constant pace of −0.9 mm/s "
+                "on x and +0.5 mm/s on y, keeps it for 974 s, and is stopped at 986–988 s: "
+                "the true position is a straight line in time (−0.88 m and +0.49 m, on a "
+                "table). The pushes peak at 0.09 and 0.05 mg, below one sample's noise."
             ),
             why_rate=_MOVING_RATE,
-            thesis="the moving run of 50,000 iterations, Figs 5.19–5.32",
+            thesis="the moving run of 50,000 iterations, Figs 5.19–5.28",
+            still_s=10.0,
         ),
         StandIn(
             name="synthetic-rest",

@@ -29,8 +29,11 @@ def test_every_listed_file_exists_and_notebook_is_named():
     for e in figures.read_map():
         if e.file:
             assert (figures.FIGURES_DIR / e.file).is_file(), e
-        if e.status in ("real", "simulated", "real+simulated"):
+        if e.status in figures.DRAWN:
             assert (ROOT / "notebooks" / e.notebook).is_file(), e
+        if e.counterpart:
+            assert (figures.FIGURES_DIR / e.counterpart).is_file(), e
+            assert e.counterpart != e.file, e
         if e.status == "not-yet":
             assert not e.file, f"{e.figure}: a figure that is not made yet must not list a file"
 
@@ -44,9 +47,24 @@ def test_readme_table_is_generated_from_the_csv():
 
 def test_bad_status_is_named(tmp_path):
     bad = tmp_path / "FIGURES.csv"
-    bad.write_text("figure,title,notebook,file,status\n2.1,x,01-sensor.ipynb,,maybe\n")
+    bad.write_text("figure,title,notebook,file,status,counterpart\n2.1,x,01-sensor.ipynb,,maybe,\n")
     with pytest.raises(ValueError, match="line 2: unknown status 'maybe'"):
         figures.read_map(bad)
+
+
+def test_closed_form_figures_are_theory_and_real_counterparts_are_named(tmp_path):
+    by_number = {e.figure: e for e in figures.read_map()}
+    # Figs 4.2 (Gaussian density) and 4.4 (Allan slopes) are closed forms: no data behind them.
+    assert by_number["4.2"].status == by_number["4.4"].status == "theory"
+    # The thesis's Allan curve (4.5) has a real recording analysed the same way.
+    assert by_number["4.5"].counterpart == "ch05-galaxy-s5.png"
+    bad = figures.MAP_FILE.read_text(encoding="utf-8").replace(
+        "01-sensor.ipynb,,diagram,\n", "01-sensor.ipynb,,diagram,fig-3.3.png\n", 1
+    )
+    path = tmp_path / "FIGURES.csv"
+    path.write_text(bad, encoding="utf-8")
+    with pytest.raises(ValueError, match="line 2: a counterpart needs a drawn figure"):
+        figures.read_map(path)
 
 
 def test_committed_figures_match_the_manifest():

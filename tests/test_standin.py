@@ -146,11 +146,14 @@ def test_truth_kinematics_are_consistent(name):
 
 
 def test_moving_runs_stay_on_a_table_at_a_slow_pace():
-    for name in ("moving-2000", "moving-50000"):
-        tr = STANDINS[name].simulate().truth
+    for name, slowest in (("moving-2000", 0.005), ("moving-50000", 0.0004)):
+        s = STANDINS[name]
+        tr = s.simulate().truth
+        still = tr["t_s"] < s.still_s
+        assert s.still_s >= 5.0 and np.all(tr.loc[still, ["vx_mps", "vy_mps"]] == 0)  # lead-in
         for ax in "xy":
             assert np.abs(tr[f"{ax}_m"]).max() < 1.0  # m: a table
-            assert 0.005 < np.abs(tr[f"v{ax}_mps"]).max() <= 0.03 + 1e-12  # cm/s pace
+            assert slowest < np.abs(tr[f"v{ax}_mps"]).max() <= 0.03 + 1e-12  # mm/s–cm/s pace
             # Gentle pushes: at most a 6 cm/s change over 1 s, peak 2·Δv/D = 0.12 m/s².
             assert np.abs(tr[f"a{ax}_mps2"]).max() <= 0.12 + 1e-12
             assert tr[f"v{ax}_mps"].iloc[-1] == pytest.approx(0.0, abs=1e-12)  # ends at rest
@@ -158,6 +161,13 @@ def test_moving_runs_stay_on_a_table_at_a_slow_pace():
     tr = STANDINS["moving-2000"].simulate().truth
     assert tr["x_m"].iloc[-1] < -0.5
     assert 700 < int(np.argmin(tr["y_m"])) < 900
+    # moving-50000 can test the thesis's "linear position over 50,000 iterations" (Fig. 5.19):
+    # between the two pushes the true position is a straight line in time, to rounding.
+    tr = STANDINS["moving-50000"].simulate().truth
+    mid = (tr["t_s"] > 12.0) & (tr["t_s"] < 986.0)
+    for ax in "xy":
+        t, pos = tr.loc[mid, "t_s"].to_numpy(), tr.loc[mid, f"{ax}_m"].to_numpy()
+        assert np.abs(pos - np.polyval(np.polyfit(t, pos, 1), t)).max() < 1e-9
 
 
 def test_synthetic_sets_are_white_noise_around_the_truth():
