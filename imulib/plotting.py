@@ -184,7 +184,7 @@ def thesis_figure(
         ``(x, y, kwargs)`` passed to ``Axes.plot`` (long series are thinned for drawing
         only) — and optionally ``band`` — ``(x, low, high, kwargs)`` for ``fill_between``
         —, ``hlines`` — ``(y, kwargs)`` for ``axhline`` —, ``vlines``, ``ylabel``,
-        ``yscale`` and ``legend`` (kwargs of ``Axes.legend``).
+        ``yscale``, ``ylim`` and ``legend`` (kwargs of ``Axes.legend``).
     provenance : str
         A key of :data:`PROVENANCE` (the corner stamp).
     figures_dir : path-like, optional
@@ -221,6 +221,8 @@ def thesis_figure(
         for x, kwargs in panel.get("vlines", ()):
             ax.axvline(x, **kwargs)
         ax.set_yscale(panel.get("yscale", "linear"))
+        if "ylim" in panel:
+            ax.set_ylim(*panel["ylim"])
         ax.set_xscale(xscale)
         ax.set_ylabel(panel.get("ylabel", ""))
         ax.legend(**{"fontsize": 8, **panel.get("legend", {})})
