@@ -41,17 +41,26 @@ CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 BASELINE = Path(__file__).with_name("prose_numbers_baseline.json")
 
 SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
-NUMBER = re.compile(r"(?<![\w.^_/])(?:[−-])?\d{1,3}(?:,\d{3})+(?:\.\d+)?|(?<![\w.^_/])(?:[−-])?\d+(?:\.\d+)?")
-POWER = re.compile(r"10([⁻]?[⁰¹²³⁴⁵⁶⁷⁸⁹]+)")
+NUMBER = re.compile(
+    r"(?<![\w.^_/])(?:[−-])?\d{1,3}(?:,\d{3})+(?:\.\d+)?|(?<![\w.^_/])(?:[−-])?\d+(?:\.\d+)?"
+)
+POWER = re.compile(r"(?:(\d+(?:\.\d+)?)\s*×\s*)?10([⁻]?[⁰¹²³⁴⁵⁶⁷⁸⁹]+)")
 # Context before a number that makes it a reference, not a quantity.
 REFERENCE = re.compile(
-    r"(?:Figs?\.?|Şekil|eqs?\.|§|chapters?|Chapter|Table|ch\.|Std|SP|No\.|step|exercise"
-    r"|[0-9]\.[0-9]+[–-]|[A-Za-z]+ et al\.|[A-Z][a-z]+,?|\[)\s*$"
+    r"(?:(?:Figs?\.?|Şekil|eqs?\.?|§|chapters?|Chapter|Table|ch\.|Std|SP|No\.|exercise)\s*"
+    r"(?:[\d.]+\s*(?:,|/|and|or|vs\.?|–|-)\s*)*"
+    r"|[A-Za-z]+ et al\.,?\s*|\[\s*)$"
 )
 
 
+def _power(match) -> str:
+    mantissa, exponent = match.group(1) or "1", match.group(2).translate(SUPERSCRIPT)
+    return f"{mantissa}e{exponent}"
+
+
 def _strip(markdown: str) -> str:
-    text = re.sub(r"\$\$.*?\$\$|\$[^$]*\$", " ", markdown, flags=re.S)  # LaTeX
+    text = re.sub(r'["“«][^"”»\n]{0,80}["”»]', " ", markdown)  # quotations of the thesis
+    text = re.sub(r"\$\$.*?\$\$|\$[^$]*\$", " ", text, flags=re.S)  # LaTeX
     text = re.sub(r"^(#+)\s*[\d.]+", r"\1", text, flags=re.M)  # section numbers of headings
     text = re.sub(r"`[^`]*`", " ", text)  # code spans
     text = re.sub(r"\]\([^)]*\)", "]", text)  # link targets
@@ -62,16 +71,21 @@ def _strip(markdown: str) -> str:
 def prose_numbers(markdown: str):
     """``(text, value, decimals, sentence)`` for every checked number of a Markdown cell."""
     text = _strip(markdown)
-    text = POWER.sub(lambda m: "1e" + m.group(1).translate(SUPERSCRIPT), text)
-    for m in re.finditer(r"1e-?\d+|" + NUMBER.pattern, text):
+    text = POWER.sub(_power, text)
+    for m in re.finditer(r"(?<![\w.])\d+(?:\.\d+)?e-?\d+|" + NUMBER.pattern, text):
         raw = m.group(0)
         before = text[max(0, m.start() - 30) : m.start()]
-        if REFERENCE.search(before) or re.match(r"[.–-]\d", text[m.end() : m.end() + 2]):
-            continue  # Fig. 5.13, eq. 4.21, 5.9–5.12, 4.1.2
+        after = text[m.end() : m.end() + 2]
+        if (
+            REFERENCE.search(before)
+            or re.match(r"[.–-]\d", after)
+            or (before.endswith("(") and after[:1] == ")")
+        ):
+            continue  # Fig. 5.13, eq. 4.21, 5.9–5.12, 4.1.2, (4.33)
         plain = raw.replace("−", "-").replace(",", "")
         value = float(plain)
-        decimals = len(plain.split(".")[1]) if "." in plain and "e" not in plain else 0
-        if "e" not in plain and decimals == 0 and abs(value) < 10:
+        decimals = None if "e" in plain else (len(plain.split(".")[1]) if "." in plain else 0)
+        if decimals == 0 and abs(value) < 10:
             continue  # small counts: "two panels", "rank 1 of 2"
         if decimals == 0 and 1900 <= value <= 2099:
             continue  # years
@@ -95,7 +109,7 @@ def output_numbers(nb) -> set[float]:
                 chunks.append(out["text"])
             for kind in ("text/plain", "text/markdown"):
                 chunks.append(out.get("data", {}).get(kind, ""))
-    text = POWER.sub(lambda m: "1e" + m.group(1).translate(SUPERSCRIPT), "\n".join(chunks))
+    text = POWER.sub(_power, "\n".join(chunks))
     values = set()
     for m in re.finditer(r"[−-]?\d+(?:,\d{3})*(?:\.\d+)?(?:e[-+]?\d+)?", text):
         try:
@@ -105,11 +119,14 @@ def output_numbers(nb) -> set[float]:
     return values
 
 
-def supported(value: float, decimals: int, outputs: set[float]) -> bool:
-    """Is ``value`` (given to ``decimals`` places) an output rounded, in sign or size?"""
+def supported(value: float, decimals: int | None, outputs: set[float]) -> bool:
+    """Is ``value`` (given to ``decimals`` places; None: in powers of ten) an output, rounded?"""
     for y in outputs:
         for candidate in (y, -y):
-            if decimals or value == 0 or abs(value) < 1:
+            if decimals is None:
+                if value and math.isclose(candidate, value, rel_tol=0.05):
+                    return True
+            elif decimals or value == 0 or abs(value) < 1:
                 if round(candidate, decimals) == value:
                     return True
             elif value and candidate and math.isclose(candidate, value, rel_tol=0.05):
@@ -131,8 +148,12 @@ def unsupported(path: Path):
 
 
 def test_the_extractor_reads_numbers_and_skips_references():
-    md = "Fig. 5.13 (eq. 4.21, §6.2.2; Bar-Shalom 2001) shows 0.22 s, 1,500 samples, 10⁻⁶ and $x = 3.5$."
-    assert [n[1] for n in prose_numbers(md)] == [0.22, 1500.0, 1e-6]
+    md = (
+        "Fig. 5.13 (eq. 4.21, eqs. 4.6 / 4.30, §6.2.2; Bar-Shalom 2001) shows 0.22 s,"
+        ' 1,500 samples, 10⁻⁶, 4.3 × 10⁻⁸, "5000 iterasyon" and $x = 3.5$.'
+    )
+    assert [n[1] for n in prose_numbers(md)] == [0.22, 1500.0, 1e-6, 4.3e-8]
+    assert supported(4.3e-8, None, {4.328e-08}) and not supported(1e-8, None, {4.15e-08})
     assert supported(0.22, 2, {0.2187}) and not supported(0.1, 1, {0.2187})
     assert supported(220.0, 0, {223.4}) and not supported(2.24, 2, {2.0})
 
