@@ -16,15 +16,17 @@ a ``millis()`` wrap-around) are always reported in ``df.attrs["gaps"]`` and
 
 from __future__ import annotations
 
+import codecs
+import csv
 import io
 import os
 import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .sampling import GAP_FACTOR, describe_sampling
 from .sensors import (
     INT16_MAX,
     INT16_MIN,
@@ -35,13 +37,13 @@ from .sensors import (
     sensor,
 )
 
-__all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS"]
+__all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS", "MICROS_WRAP_US"]
 
 #: Arduino ``millis()`` is an unsigned 32-bit counter: it wraps after 2³² ms ≈ 49.7 days.
 MILLIS_WRAP_MS = 2**32
 
-#: A sample interval longer than this many nominal intervals counts as a gap.
-GAP_FACTOR = 1.5
+#: Arduino ``micros()`` is an unsigned 32-bit counter too: it wraps after 2³² µs ≈ 71.6 min.
+MICROS_WRAP_US = 2**32
 
 
 class LogFormatError(ValueError):
@@ -157,6 +159,11 @@ def _fields_for(fmt, columns, ahrs_analog):
             raise ValueError('format "columns" needs columns=[...] naming every column of the file')
         fields, seen, time_cols = [], set(), []
         for name in columns:
+            if not isinstance(name, str) or not name or name != name.strip():
+                raise ValueError(
+                    f"column name {name!r}: names may not be empty or carry spaces "
+                    '("t_ms, ax_counts" with a space after the comma?)'
+                )
             if name in seen and name != "_":
                 raise ValueError(f"column name {name!r} given twice")
             seen.add(name)
@@ -192,6 +199,12 @@ def _tokens(fmt, text, delimiter):
     return text.replace(":", ": ").split()
 
 
+# ASCII only: Python's int()/float() also take "1_20", Arabic-Indic and full-width digits.
+_INT_RE = re.compile(r"[+-]?[0-9]+\Z")
+_FLOAT_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+_NON_FINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
+
+
 def _parse_line(fields, tokens):
     """Parse one line's tokens; return values or raise (field, reason)."""
     values = []
@@ -207,17 +220,16 @@ def _parse_line(fields, tokens):
         if f.kind == "skip":
             continue
         if f.kind == "int16":
-            try:
-                v = int(tok)
-            except ValueError:
-                raise _Bad(f.name, f"not an integer: {tok!r}") from None
+            if not _INT_RE.match(tok):
+                raise _Bad(f.name, f"not an integer (ASCII digits): {tok!r}")
+            v = int(tok)
             if not INT16_MIN <= v <= INT16_MAX:
                 raise _Bad(f.name, f"value {v} outside the int16 range of a sensor register")
         else:
-            try:
-                v = float(tok)
-            except ValueError:
-                raise _Bad(f.name, f"not a number: {tok!r}") from None
+            if not _FLOAT_RE.match(tok):
+                what = "a finite number" if tok.lower() in _NON_FINITE else "a number"
+                raise _Bad(f.name, f"not {what} (ASCII digits): {tok!r}")
+            v = float(tok)
             if not np.isfinite(v):
                 raise _Bad(f.name, f"not a finite number: {tok!r}")
         values.append(v)
@@ -231,70 +243,201 @@ class _Bad(Exception):
         self.field, self.reason = field, reason
 
 
-def _read_rows(path, fmt, fields, delimiter, comment, skip_rows):
-    """Parse the file line by line: (line numbers, rows, skipped-with-reasons)."""
-    raw = Path(path).read_bytes()
-    text = raw.decode("utf-8", errors="replace")
-    lines = text.split("\n")
-    ends_with_newline = text.endswith("\n")
-    if ends_with_newline:
-        lines.pop()
-    line_numbers, rows, bad = [], [], []
-    for number, line in enumerate(lines, start=1):
-        if number <= skip_rows:
-            continue
-        stripped = line.strip()
-        if not stripped or (comment and stripped.startswith(comment)):
-            continue
+# --- reading, one chunk of lines at a time -----------------------------------------------------
+
+#: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
+CHUNK_BYTES = 1 << 22
+
+# An unterminated last line is compared with this many lines before it (the cut check).
+_CUT_REFERENCE_LINES = 200
+
+
+class _Scan:
+    """The values of every good line, kept column by column in compact per-chunk arrays."""
+
+    def __init__(self, path, fmt, fields, delimiter, comment, skip_rows, strict, progress):
+        self.path, self.fmt, self.fields = path, fmt, fields
+        self.delimiter, self.comment, self.skip_rows = delimiter, comment, skip_rows
+        self.strict, self.progress = strict, progress
+        self.value_fields = [f for f in fields if f.kind not in ("label", "skip")]
+        self.columns = [[] for _ in self.value_fields]
+        self.lines, self.slots, self.bad = [], [], []
+        self.slot = 0  # every non-blank, non-comment data line is one sample slot
+
+    def run(self):
+        size = max(os.path.getsize(self.path), 1)
+        number = 0  # lines consumed so far
+        recent = []  # the last lines before the current chunk (for the cut check)
+        with open(self.path, "rb") as fh:
+            while chunk := fh.readlines(CHUNK_BYTES):
+                if number == 0 and chunk[0].startswith(codecs.BOM_UTF8):
+                    chunk[0] = chunk[0][len(codecs.BOM_UTF8) :]  # an encoding mark, not data
+                first = number + 1
+                number += len(chunk)
+                if first <= self.skip_rows:
+                    drop = min(self.skip_rows - first + 1, len(chunk))
+                    chunk, first = chunk[drop:], first + drop
+                last_line = None
+                if chunk and not chunk[-1].endswith(b"\n"):
+                    last_line = chunk.pop()
+                if chunk and not self._fast(chunk, first):
+                    self._slow(chunk, first)
+                if last_line is not None:
+                    self._last_line(last_line, first + len(chunk), recent + chunk)
+                recent = (recent + chunk)[-_CUT_REFERENCE_LINES:]
+                if self.progress is not None:
+                    self.progress(fh.tell() / size)
+        return self
+
+    def _fast(self, chunk, first):
+        """Parse a chunk of plain data lines with pandas' C reader; False if anything is odd.
+
+        Only a chunk of ASCII lines without a comment character, every line a data line with
+        the right fields and values the line parser would accept, takes this path; anything
+        else goes to the line parser, which names the line. Both accept exactly the same text.
+        """
+        data = b"".join(chunk)
+        if not data.isascii() or (self.comment and self.comment.encode() in data):
+            return False
+        sep = self.delimiter or r"\s+"
+        if self.fmt in _TEMPLATES:
+            data, sep = data.replace(b":", b": "), r"\s+"
+        elif self.fmt == "pololu-ahrs":
+            data, sep = data.replace(b":", b":,"), ","
+        # Numbers are parsed here exactly as by the line parser: integers by pandas (exact),
+        # other numbers as text checked against the same pattern and converted by float()
+        # (correctly rounded, which pandas' own float parser is not).
+        as_text = {j: str for j, f in enumerate(self.fields) if f.kind in ("float", "time")}
         try:
-            if "\ufffd" in line:
-                raise _Bad("line", "bytes that are not UTF-8 text (serial noise?)")
-            rows.append(_parse_line(fields, _tokens(fmt, stripped, delimiter)))
-            line_numbers.append(number)
+            frame = pd.read_csv(
+                io.BytesIO(data), sep=sep, header=None, engine="c", na_filter=False,
+                quoting=csv.QUOTE_NONE, skip_blank_lines=False, dtype=as_text,
+                skipinitialspace=sep != r"\s+", low_memory=False,
+            )  # fmt: skip
+        except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+            return False
+        if frame.shape != (len(chunk), len(self.fields)):
+            return False
+        values = []
+        for j, f in enumerate(self.fields):
+            col = frame[j]
+            if f.kind == "skip":
+                continue
+            if f.kind == "label":
+                if col.dtype != object or not (col == f.name).all():
+                    return False
+            elif f.kind == "int16":
+                if col.dtype.kind != "i" or col.min() < INT16_MIN or col.max() > INT16_MAX:
+                    return False
+                values.append(col.to_numpy(np.int16))
+            else:
+                text = col.str.strip()
+                if not text.str.fullmatch(_FLOAT_RE.pattern).all():
+                    return False
+                values.append(np.fromiter(map(float, text), np.float64, len(text)))
+        n = len(chunk)
+        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
+        self.slot += n
+        return True
+
+    def _slow(self, chunk, first):
+        rows, lines, slots = [], [], []
+        for number, raw in enumerate(chunk, start=first):
+            tokens = self._data_tokens(raw, number)
+            if tokens is None:
+                continue
+            slot, self.slot = self.slot, self.slot + 1
+            try:
+                rows.append(_parse_line(self.fields, tokens))
+            except _Bad as e:
+                self._bad(number, e.field, e.reason)
+                continue
+            lines.append(number)
+            slots.append(slot)
+        self._append_rows(rows, lines, slots)
+
+    def _split(self, raw):
+        """("skip" | "bad" | "data", tokens) of one raw line, without side effects."""
+        try:
+            line = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            stripped = raw.decode("utf-8", "replace").strip()
+            return ("skip" if not stripped else "bad"), None
+        stripped = line.strip()
+        if not stripped or (self.comment and stripped.startswith(self.comment)):
+            return "skip", None
+        return "data", _tokens(self.fmt, stripped, self.delimiter)
+
+    def _data_tokens(self, raw, number):
+        """The tokens of a data line; None for a blank or comment line; bad text is reported."""
+        kind, tokens = self._split(raw)
+        if kind == "bad":
+            self.slot += 1
+            self._bad(number, "line", "bytes that are not UTF-8 text (serial noise?)")
+        return tokens
+
+    def _last_line(self, raw, number, before):
+        """A final line without a newline: the same rules, and a check that it was not cut.
+
+        A line cut short loses fields (reported as missing) or the end of its last number:
+        ``-400`` becomes ``-4``. So the last field must be at least as long as in every one of
+        the (up to 200) data lines before it; a single-line file cannot be checked.
+        """
+        tokens = self._data_tokens(raw, number)
+        if tokens is None:
+            return
+        slot, self.slot = self.slot, self.slot + 1
+        prefix = "truncated last line (no newline at end of file)"
+        try:
+            row = _parse_line(self.fields, tokens)
         except _Bad as e:
-            reason = e.reason
-            if number == len(lines) and not ends_with_newline:
-                reason = f"truncated last line (no newline at end of file): {reason}"
-            bad.append((number, e.field, reason))
-    return np.asarray(line_numbers), rows, bad
+            self._bad(number, e.field, f"{prefix}: {e.reason}")
+            return
+        lengths = []
+        for line in before:
+            kind, other = self._split(line)
+            if kind == "data" and len(other) == len(tokens):
+                lengths.append(len(other[-1].strip()))
+        cut = tokens[-1].strip()
+        if lengths and len(cut) < min(lengths):
+            self._bad(
+                number, self.fields[-1].name,
+                f"{prefix}: its last field is {cut!r}, {len(cut)} character(s), but at least "
+                f"{min(lengths)} in each of the {len(lengths)} data lines before it: the line "
+                "looks cut short",
+            )  # fmt: skip
+            return
+        self._append_rows([row], [number], [slot])
 
+    def _append_rows(self, rows, lines, slots):
+        if not rows:
+            return
+        arr = np.array(rows, dtype=np.float64)
+        values = [
+            arr[:, j].astype(np.int16) if f.kind == "int16" else arr[:, j]
+            for j, f in enumerate(self.value_fields)
+        ]
+        self._append(values, np.array(lines), np.array(slots))
 
-def _fast_columns(path, fields, delimiter, comment, skip_rows):
-    """Whole-file parse with pandas' C reader; None if anything looks irregular.
+    def _append(self, values, lines, slots):
+        for store, v in zip(self.columns, values, strict=True):
+            store.append(v)
+        self.lines.append(lines)
+        self.slots.append(slots)
 
-    Only a file whose every line after ``skip_rows`` is a data line, ending in a newline, takes
-    this path: then row i is line ``skip_rows + 1 + i``, which the timestamp checks report.
-    Anything else (comments, blank lines, a possibly truncated last line, a bad field) goes to
-    the line parser, which names the line.
-    """
-    raw = Path(path).read_bytes()
-    if not raw.endswith(b"\n"):
-        return None
-    try:
-        frame = pd.read_csv(
-            io.BytesIO(raw),
-            sep=delimiter if delimiter else r"\s+",
-            header=None,
-            comment=comment,
-            skiprows=skip_rows,
-            engine="c",
-            dtype=np.float64,
-            skip_blank_lines=True,
-        )
-    except (ValueError, pd.errors.ParserError):
-        return None
-    arr = frame.to_numpy()
-    if arr.shape[1] != len(fields) or not np.isfinite(arr).all():
-        return None
-    for j, f in enumerate(fields):
-        col = arr[:, j]
-        if f.kind == "int16" and (
-            (col != np.rint(col)).any() or col.min() < INT16_MIN or col.max() > INT16_MAX
-        ):
-            return None
-    if raw.count(b"\n") != arr.shape[0] + skip_rows:
-        return None
-    return np.arange(skip_rows + 1, skip_rows + 1 + arr.shape[0]), arr
+    def _bad(self, number, field, reason):
+        self.bad.append((number, field, reason))
+        if self.strict:
+            raise LogFormatError(self.path, number, field, reason)
+
+    def arrays(self):
+        """(line numbers, slots, one array per value field)."""
+
+        def cat(parts, dtype):
+            return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+        columns = [cat(c, np.float64) for c in self.columns]
+        return cat(self.lines, np.int64), cat(self.slots, np.int64), columns
 
 
 def read_log(
@@ -309,6 +452,7 @@ def read_log(
     skip_rows: int = 0,
     ahrs_analog: bool | None = None,
     ahrs_accel_shift: int = 4,
+    progress=None,
     **sensor_options,
 ) -> pd.DataFrame:
     """Read an IMU log into a DataFrame in SI units.
@@ -328,7 +472,10 @@ def read_log(
         file column in ``columns``.
     rate_hz : float, optional
         Nominal sample rate, Hz. Required when the log has no timestamps (then
-        ``t_s = i / rate_hz``); with timestamps it sets the nominal interval for gap detection.
+        ``t_s = slot / rate_hz``, where every non-blank, non-comment line is one slot, so a
+        line skipped in lenient mode leaves a gap instead of shifting the rest). With
+        timestamps it sets the nominal interval for gap detection and must agree with them
+        (:func:`imulib.sampling.describe_sampling` raises otherwise).
     strict : bool
         True (default): the first bad line raises :class:`LogFormatError`. False: bad
         lines are skipped and reported in ``df.attrs["skipped"]`` as
@@ -342,7 +489,8 @@ def read_log(
     delimiter : str, optional
         Field separator for ``"columns"`` (default: any whitespace).
     comment : str or None
-        Lines starting with this are not data (default ``"#"``). Blank lines are not data.
+        Lines starting with this are not data (default ``"#"``). Blank lines are not data. A
+        comment after data on the same line is an error (extra fields), not ignored.
     skip_rows : int
         Number of leading lines to ignore (a header).
     ahrs_analog : bool, optional
@@ -351,6 +499,8 @@ def read_log(
     ahrs_accel_shift : int
         The AHRS sketch right-shifts accelerometer readings by this many bits before
         printing them; they are shifted back to register counts.
+    progress : callable, optional
+        Called with the fraction of the file read (0 … 1) after every chunk of lines.
     **sensor_options
         ``accel``, ``gyro``, ``mag``: sensor names of :data:`imulib.sensors.SENSORS`
         (defaults ``"LSM303D-accel"``, ``"L3GD20H-gyro"``, ``"LSM303D-mag"``, as the
@@ -363,17 +513,32 @@ def read_log(
         ``t_s`` (s) then the SI columns the format has: ``ax_mps2 ay_mps2 az_mps2``,
         ``gx_rads gy_rads gz_rads``, ``mx_T my_T mz_T``, ``roll_rad pitch_rad yaw_rad``.
         ``df.attrs`` holds ``path``, ``format``, ``line`` (the 1-based source line of every
-        row, an array), ``skipped``, ``gaps`` (``{"line", "dt_s"}`` for intervals longer
-        than 1.5 nominal ones), ``wraps`` (lines where ``millis()`` wrapped and was unwrapped),
-        ``rate_hz`` and ``sensors``.
+        row, an array), ``skipped``, ``sampling`` (a :class:`imulib.sampling.Sampling`: the
+        nominal rate, jitter, gaps, wraps and a verdict), ``rate_hz`` (its nominal rate, the
+        one value every consumer uses), ``gaps`` and ``wraps`` (the same lists as in
+        ``sampling``) and ``sensors``.
 
     Raises
     ------
     LogFormatError
         Strict mode: a non-numeric field, a wrong number of fields, a count outside int16,
-        a truncated last line, a repeated or decreasing timestamp.
+        a truncated last line, a repeated or decreasing timestamp that is not a counter wrap.
     ValueError
-        No ``rate_hz`` for a log without timestamps; unknown format; no data lines.
+        No ``rate_hz`` for a log without timestamps, or one that contradicts the timestamps;
+        unknown format; no data lines.
+
+    Notes
+    -----
+    Timestamps ``t_ms`` and ``t_us`` come from Arduino's ``millis()`` and ``micros()``, unsigned
+    32-bit counters that wrap after 2³² ms (49.7 days) and 2³² µs (71.6 min). A drop by the
+    counter's width, landing within 1.5 nominal intervals of the expected next sample, is a
+    wrap: unwrapped and listed in ``attrs["wraps"]``. Any other backward (or repeated)
+    timestamp is an error in strict mode; in lenient mode a single out-of-sequence line (the
+    next one continues from the line before it, also after a forward spike) is skipped, and a
+    jump after which the clock carries on from the new value (a reset) becomes a time break of
+    unknown length: the new segment is placed one nominal interval later and the break is
+    reported in ``attrs["sampling"].breaks``. Repeated timestamps are data, not errors, when the
+    samples come faster than the clock ticks (a 2 kHz log stamped by ``millis()``).
 
     Examples
     --------
@@ -392,65 +557,60 @@ def read_log(
     path = os.fspath(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f"log file not found: {path}")
+    if os.path.isdir(path):
+        raise IsADirectoryError(f"{path}: is a directory, not a log file")
     if format == "pololu-ahrs" and ahrs_analog is None:
         ahrs_analog = _first_data_line(path, comment, skip_rows).find("AN:") >= 0
     fields = _fields_for(format, columns, ahrs_analog)
-    value_fields = [f for f in fields if f.kind not in ("label", "skip")]
+    scan = _Scan(path, format, fields, delimiter, comment, skip_rows, strict, progress).run()
+    line_numbers, slots, arrays = scan.arrays()
+    skipped = [{"line": n, "field": f, "reason": r} for n, f, r in scan.bad]
 
-    parsed = None
-    if format == "columns":
-        parsed = _fast_columns(path, fields, delimiter, comment, skip_rows)
-        if parsed is not None:
-            keep = [j for j, f in enumerate(fields) if f.kind != "skip"]
-            parsed = (parsed[0], parsed[1][:, keep], [])
-    if parsed is None:
-        line_numbers, rows, bad = _read_rows(path, format, fields, delimiter, comment, skip_rows)
-        if bad and strict:
-            number, field, reason = bad[0]
-            raise LogFormatError(path, number, field, reason)
-        arr = np.array(rows, dtype=np.float64).reshape(len(rows), len(value_fields))
-        parsed = (line_numbers, arr, bad)
-    line_numbers, arr, bad = parsed
-    skipped = [{"line": n, "field": f, "reason": r} for n, f, r in bad]
-
-    if arr.shape[0] == 0:
+    if line_numbers.size == 0:
         raise ValueError(f"{path}: no data lines in format {format!r}")
 
-    data, time_field = {}, None
-    for j, f in enumerate(value_fields):
-        col = arr[:, j]
+    data, time_field, t_raw = {}, None, None
+    for f, col in zip(scan.value_fields, arrays, strict=True):
         if f.kind == "time":
-            time_field = f
+            time_field, t_raw = f, col
         elif f.role is not None:
             spec, fs = sensors[f.role]
             if format == "pololu-ahrs" and f.role == "accel":
                 col = col * 2**ahrs_accel_shift
             data[f.out] = counts_to_si(col, spec, fs)
         else:
-            data[f.out] = col * f.to_si
+            data[f.out] = col * f.to_si if f.to_si != 1.0 else col
 
-    wraps, gaps = [], []
     if time_field is not None:
-        t_raw = arr[:, value_fields.index(time_field)]
-        t_s, wraps, order_bad = _unwrap_and_check(t_raw, time_field.name, line_numbers)
-        if order_bad:
+        times = _Timestamps(t_raw, time_field.name, line_numbers, rate_hz).check()
+        if times.bad:
             if strict:
-                number, reason = order_bad[0]
+                number, reason = times.bad[0]
                 raise LogFormatError(path, number, time_field.name, reason)
-            drop = {n for n, _ in order_bad}
-            keep = np.array([n not in drop for n in line_numbers])
-            skipped += [{"line": n, "field": time_field.name, "reason": r} for n, r in order_bad]
+            skipped += [{"line": n, "field": time_field.name, "reason": r} for n, r in times.bad]
             skipped.sort(key=lambda s: s["line"])
-            t_s, line_numbers = t_s[keep], line_numbers[keep]
-            data = {k: v[keep] for k, v in data.items()}
-        gaps = _gaps(t_s, line_numbers, rate_hz)
+        if times.breaks and strict:
+            raise LogFormatError(path, times.breaks[0]["line"], time_field.name,
+                                 times.breaks[0]["reason"])  # fmt: skip
+        keep = times.keep
+        t_s, line_numbers = times.t_s[keep], line_numbers[keep]
+        data = {k: v[keep] for k, v in data.items()}
+        resolution = _RESOLUTION_S.get(time_field.name)
+        wraps, breaks = times.wraps, times.breaks
     else:
         if rate_hz is None:
             raise ValueError(
                 f"{path}: format {format!r} has no timestamps; give the nominal sample rate "
                 "rate_hz= (e.g. 10 for the Pololu Serial examples' 100 ms delay)"
             )
-        t_s = np.arange(arr.shape[0]) / rate_hz
+        t_s, resolution, wraps, breaks = slots / rate_hz, 0.0, [], []
+    try:
+        sampling = describe_sampling(
+            t_s, rate_hz=rate_hz, line=line_numbers, wraps=wraps, breaks=breaks,
+            timestamped=time_field is not None, resolution_s=resolution,
+        )  # fmt: skip
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
 
     df = pd.DataFrame({"t_s": t_s, **data})
     df.attrs.update(
@@ -458,9 +618,10 @@ def read_log(
         format=format,
         line=np.asarray(line_numbers),
         skipped=skipped,
-        gaps=gaps,
-        wraps=wraps,
-        rate_hz=rate_hz,
+        sampling=sampling,
+        rate_hz=sampling.nominal_rate_hz,
+        gaps=sampling.gaps,
+        wraps=sampling.wraps,
         sensors={role: (spec.name, fs) for role, (spec, fs) in sensors.items()},
     )
     return df
@@ -475,38 +636,97 @@ def _first_data_line(path, comment, skip_rows):
     return ""
 
 
-def _unwrap_and_check(t_raw, name, line_numbers):
-    """Convert to seconds, unwrap millis() overflow, list non-increasing timestamps."""
-    per_second = _TIME_UNITS[name]
-    t = t_raw.astype(np.float64).copy()
-    wraps = []
-    d = np.diff(t)
-    if name == "t_ms":
-        # A wrap shows as a drop of nearly 2³² ms; anything else that goes back is an error.
-        wrap_at = np.flatnonzero(d < -MILLIS_WRAP_MS / 2)
-        for i in wrap_at:
-            t[i + 1 :] += MILLIS_WRAP_MS
-            wraps.append(int(line_numbers[i + 1]))
-        d = np.diff(t)
-    bad = []
-    if (d <= 0).any():
-        # Compare each timestamp with the last *accepted* one, so that one bad line does not
-        # condemn its successor.
-        last = t[0]
+# Counter widths (in the column's own unit) and clock resolutions (s) of the time columns.
+_COUNTER_WIDTH = {"t_ms": MILLIS_WRAP_MS, "t_us": MICROS_WRAP_US}
+_RESOLUTION_S = {"t_ms": 1e-3, "t_us": 1e-6}
+
+
+class _Timestamps:
+    """Unwrap counter overflows and sort out timestamps that are out of sequence."""
+
+    def __init__(self, t_raw, name, line_numbers, rate_hz):
+        self.name, self.lines = name, line_numbers
+        self.per_second = _TIME_UNITS[name]
+        self.width = _COUNTER_WIDTH.get(name)
+        self.t = np.asarray(t_raw, dtype=np.float64)
+        step = np.diff(self.t)
+        forward = step[step > 0]
+        if rate_hz is not None:
+            self.nominal = self.per_second / rate_hz
+        else:
+            self.nominal = float(np.median(forward)) if forward.size else 1.0
+        # Samples faster than the clock ticks repeat its value: that is data, not an error.
+        self.repeats_ok = self.width is not None and self.nominal <= 1.0
+        self.limit = GAP_FACTOR * max(self.nominal, 1.0 if self.width else 0.0)
+        self.keep = np.ones(self.t.size, dtype=bool)
+        self.wraps, self.bad, self.breaks = [], [], []
+
+    def _ahead(self, step):
+        return step > 0 or (step == 0 and self.repeats_ok)
+
+    def check(self):
+        t = self.t
+        step = np.diff(t)
+        if (step > 0).all() or (self.repeats_ok and (step >= 0).all()):
+            self.t_s = t / self.per_second
+            return self
+        out = t.copy()
+        offset, last = 0.0, t[0]  # offset: added by the wraps and breaks so far
         for i in range(1, t.size):
-            if t[i] <= last:
-                what = "repeated" if t[i] == last else "decreasing"
-                shown = last % MILLIS_WRAP_MS if name == "t_ms" else last
-                bad.append((int(line_numbers[i]), f"{what} timestamp {t_raw[i]:g} after {shown:g}"))
-            else:
-                last = t[i]
-    return t / per_second, wraps, bad
+            v = t[i] + offset
+            d = v - last
+            nxt = t[i + 1] + offset if i + 1 < t.size else None
+            if self._ahead(d):
+                # A forward spike: the next line returns to the sequence before this one.
+                if (
+                    d > self.limit
+                    and nxt is not None
+                    and self._ahead(nxt - last)
+                    and (nxt - last <= 2 * self.limit)
+                ):
+                    self._out_of_sequence(i, f"timestamp {_num(t[i])} jumps ahead by "
+                                             f"{d / self.per_second:.6g} s and the next line "
+                                             f"comes back to {_num(t[i + 1])}: out of "
+                                             "sequence")  # fmt: skip
+                else:
+                    out[i] = last = v
+                continue
+            if (
+                self.width is not None
+                and d + self.width <= self.limit
+                and (self._ahead(d + self.width))
+            ):
+                offset += self.width
+                out[i] = last = v + self.width
+                self.wraps.append(int(self.lines[i]))
+                continue
+            what = "repeated" if d == 0 else "decreasing"
+            reason = f"{what} timestamp {_num(t[i])} after {_num(last - offset)}"
+            if self.width is not None and d < 0:
+                reason += (f" (not a counter wrap, which drops by 2^32 = {self.width} to within "
+                           f"{_num(self.limit)} of the next expected value)")  # fmt: skip
+            if nxt is not None and self._ahead(nxt - last):
+                self._out_of_sequence(i, reason)
+                continue
+            # The clock carries on from the new value (a reset?): a break of unknown length.
+            placed = last + self.nominal
+            offset += placed - v
+            out[i] = last = placed
+            self.breaks.append({
+                "line": int(self.lines[i]), "t_s": placed / self.per_second,
+                "reason": f"{reason}, and the clock carries on from there (reset?): a time "
+                          "break of unknown length; the next segment is placed one nominal "
+                          "interval later",
+            })  # fmt: skip
+        self.t_s = out / self.per_second
+        return self
+
+    def _out_of_sequence(self, i, reason):
+        self.keep[i] = False
+        self.bad.append((int(self.lines[i]), reason))
 
 
-def _gaps(t_s, line_numbers, rate_hz):
-    if t_s.size < 3:
-        return []
-    dt = np.diff(t_s)
-    nominal = 1.0 / rate_hz if rate_hz else float(np.median(dt))
-    idx = np.flatnonzero(dt > GAP_FACTOR * nominal)
-    return [{"line": int(line_numbers[i + 1]), "dt_s": float(dt[i])} for i in idx]
+def _num(x):
+    """A timestamp as it was written: integers without a decimal point."""
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 2**63 else repr(x)

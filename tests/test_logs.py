@@ -166,7 +166,11 @@ def test_gaps_are_reported_not_dropped(tmp_path):
     p = columns_log(tmp_path, [0, 20, 40, 100, 120, 140])
     df = read_log(p, "columns", columns=COLS, rate_hz=50)
     assert len(df) == 6
-    assert df.attrs["gaps"] == [{"line": 4, "dt_s": pytest.approx(0.06)}]
+    # 60 ms where 20 ms were due: two samples missing, before line 4 (t = 100 ms).
+    assert df.attrs["gaps"] == [
+        {"line": 4, "t_s": pytest.approx(0.1), "dt_s": pytest.approx(0.06), "missing": 2}
+    ]
+    assert df.attrs["sampling"].verdict == "gaps" and df.attrs["rate_hz"] == 50
 
 
 def test_millis_wraparound_is_unwrapped_and_reported(tmp_path):

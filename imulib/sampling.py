@@ -1,0 +1,278 @@
+"""What a record's sampling is: nominal rate, jitter, gaps, wraps, and a verdict.
+
+:func:`describe_sampling` is the one place that decides it. :func:`imulib.read_log` stores its
+result in ``df.attrs["sampling"]`` (and the nominal rate in ``df.attrs["rate_hz"]``); every
+command of :mod:`imulib.cli` prints its verdict and uses its numbers, so that no consumer
+re-derives a rate of its own.
+
+Definitions (intervals ``dt = diff(t_s)``):
+
+* **gap**: an interval longer than :data:`GAP_FACTOR` nominal intervals (samples missing);
+* **nominal interval**: ``1 / rate_hz`` when the rate is given, else the mean of the intervals
+  that are not gaps. The mean, not the median: a 150 Hz sensor stamped by a 1 ms clock shows
+  intervals of 6 and 7 ms, whose median (7 ms, 142.9 Hz) is not the rate;
+* **jitter**: the largest ``|dt - nominal|`` over the intervals that are not gaps. Jitter no
+  larger than the clock's resolution (1 ms for ``millis()``, 1 µs for ``micros()``) is the
+  clock's rounding, not irregular sampling;
+* **verdict**: ``"uniform"`` (no gaps, jitter within the resolution or
+  :data:`JITTER_RTOL` of the interval), ``"jitter"`` (no gaps, larger jitter), ``"gaps"``
+  (gaps, otherwise uniform) or ``"irregular"`` (gaps and jitter). A record without timestamps
+  is uniform by assumption (``t = slot / rate``), which the verdict says, unless lines were
+  dropped in lenient mode (gaps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Sampling", "describe_sampling", "GAP_FACTOR", "JITTER_RTOL"]
+
+#: An interval longer than this many nominal intervals is a gap.
+GAP_FACTOR = 1.5
+
+#: Jitter up to this fraction of the nominal interval still counts as uniform sampling.
+JITTER_RTOL = 0.01
+
+# Clock resolutions tried when none is given: the coarsest that every timestamp is a multiple of.
+_RESOLUTIONS_S = (1e-3, 1e-4, 1e-5, 1e-6)
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """The sampling of one record (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    n : int
+        Number of samples.
+    nominal_rate_hz : float
+        The rate every analysis uses for a uniform record, Hz.
+    mean_rate_hz : float
+        ``(n - 1) / duration``, gaps included, Hz.
+    rate_source : str
+        ``"given"`` (``rate_hz``, no timestamps), ``"timestamps"`` (inferred) or
+        ``"given, checked against the timestamps"``.
+    timestamped : bool
+        Whether the times come from the log (else ``t = slot / rate``).
+    resolution_s : float
+        Resolution of the timestamps (0 when unknown or not timestamped).
+    jitter_s : float
+        Largest deviation of a non-gap interval from the nominal one, s.
+    jitter_rms_s : float
+        RMS deviation of the non-gap intervals from the nominal one, s.
+    min_dt_s, max_dt_s : float
+        Shortest and longest interval, s.
+    duration_s : float
+        ``t[-1] - t[0]``, s.
+    gaps : list of dict
+        ``{"line", "t_s", "dt_s", "missing"}``: the line after the gap, its time, the interval
+        and the number of samples missing (``round(dt / nominal) - 1``).
+    wraps : list of int
+        Lines at which a ``millis()``/``micros()`` counter wrapped (unwrapped by the reader).
+    breaks : list of dict
+        ``{"line", "t_s", "reason"}``: lenient mode's time breaks of unknown length (a clock
+        that jumped back and carried on from there); they count as gaps in the verdict.
+    verdict : str
+        ``"uniform"``, ``"jitter"``, ``"gaps"`` or ``"irregular"``.
+    """
+
+    n: int
+    nominal_rate_hz: float
+    mean_rate_hz: float
+    rate_source: str
+    timestamped: bool
+    resolution_s: float
+    jitter_s: float
+    jitter_rms_s: float
+    min_dt_s: float
+    max_dt_s: float
+    duration_s: float
+    gaps: list = field(default_factory=list)
+    wraps: list = field(default_factory=list)
+    breaks: list = field(default_factory=list)
+    verdict: str = "uniform"
+
+    @property
+    def uniform(self) -> bool:
+        """True when a method that needs uniform sampling may use ``nominal_rate_hz``."""
+        return self.verdict == "uniform"
+
+    @property
+    def missing(self) -> int:
+        """Samples missing in the gaps (estimated from the nominal interval)."""
+        return int(sum(g["missing"] for g in self.gaps))
+
+    def summary(self) -> str:
+        """One line for a person: the verdict with its numbers."""
+        rate = f"{self.nominal_rate_hz:.6g} Hz"
+        if not self.timestamped:
+            head = f"sampling: {self.verdict}, {self.n} samples at {rate} (given; no timestamps)"
+        else:
+            head = (
+                f"sampling: {self.verdict}, {self.n} samples, nominal {rate} "
+                f"({self.rate_source}), mean {self.mean_rate_hz:.6g} Hz, "
+                f"jitter {self.jitter_s * 1e3:.3g} ms max / {self.jitter_rms_s * 1e3:.3g} ms rms"
+            )
+            if self.resolution_s:
+                head += f" (clock resolution {self.resolution_s * 1e3:.3g} ms)"
+        if self.gaps:
+            longest = max(g["dt_s"] for g in self.gaps)
+            lines = ", ".join(str(g["line"]) for g in self.gaps[:5])
+            more = ", ..." if len(self.gaps) > 5 else ""
+            head += (
+                f"; {len(self.gaps)} gap(s), {self.missing} sample(s) missing, longest "
+                f"{longest:.6g} s (before line {lines}{more})"
+            )
+        if self.breaks:
+            lines = ", ".join(str(b["line"]) for b in self.breaks[:5])
+            head += f"; {len(self.breaks)} time break(s) of unknown length (line {lines})"
+        if self.wraps:
+            head += f"; counter wrapped at line {', '.join(map(str, self.wraps))}"
+        return head
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able values (for ``--json``)."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        out["missing"] = self.missing
+        return out
+
+
+def describe_sampling(
+    t_s,
+    *,
+    rate_hz: float | None = None,
+    line=None,
+    wraps=(),
+    breaks=(),
+    timestamped: bool = True,
+    resolution_s: float | None = None,
+) -> Sampling:
+    """Describe the sampling of a record from its time column.
+
+    Parameters
+    ----------
+    t_s : array_like, shape (N,)
+        Sample times, s, non-decreasing.
+    rate_hz : float, optional
+        The nominal rate, when known (required for ``timestamped=False``). With timestamps it
+        must agree with them: a nominal interval further than the jitter tolerance from the mean
+        non-gap interval raises, since silently overriding real timestamps loses time.
+    line : array_like of int, optional
+        The source line of each sample (for the gap report); default ``1 … N``.
+    wraps : sequence of int
+        Lines where the reader unwrapped a counter (reported as given).
+    breaks : sequence of dict
+        Time breaks of unknown length found by the reader (reported as given).
+    timestamped : bool
+        False when ``t_s`` was made from sample slots (``slot / rate_hz``).
+    resolution_s : float, optional
+        The clock's resolution; inferred from the timestamps when omitted (1 ms … 1 µs).
+
+    Returns
+    -------
+    Sampling
+
+    Raises
+    ------
+    ValueError
+        Fewer than one sample, times that decrease, no ``rate_hz`` for a record without
+        timestamps or for a single timestamped sample, or a ``rate_hz`` the timestamps
+        contradict.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.cumsum(np.tile([0.006, 0.007, 0.007], 100))  # 150 Hz stamped by millis()
+    >>> s = describe_sampling(t)
+    >>> s.verdict, round(s.nominal_rate_hz, 1), s.resolution_s
+    ('uniform', 150.0, 0.001)
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    n = t.size
+    if n == 0:
+        raise ValueError("no samples")
+    line = np.arange(1, n + 1) if line is None else np.asarray(line)
+    dt = np.diff(t)
+    if dt.size and not (dt >= 0).all():
+        i = int(np.flatnonzero(dt < 0)[0])
+        raise ValueError(f"times decrease at line {int(line[i + 1])}")
+    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
+    if not timestamped and rate_hz is None:
+        raise ValueError("a record without timestamps needs rate_hz")
+    if n < 2 and rate_hz is None:
+        raise ValueError("one timestamped sample has no rate; give rate_hz")
+    duration = float(t[-1] - t[0])
+    if resolution_s is None:
+        resolution_s = _resolution(t) if timestamped else 0.0
+
+    # Gaps against the given interval, else against the median (robust to the gaps themselves).
+    detect = 1.0 / rate_hz if rate_hz is not None else float(np.median(dt))
+    if detect <= 0:  # faster than the clock: most intervals are 0 ticks
+        detect = duration / (n - 1)
+    is_gap = dt > GAP_FACTOR * max(detect, resolution_s)
+    regular = dt[~is_gap]
+    measured = float(regular.mean()) if regular.size else detect
+    if rate_hz is not None:
+        nominal = 1.0 / rate_hz
+        source = "given" if not timestamped else "given, checked against the timestamps"
+    else:
+        nominal, source = measured, "timestamps"
+    tol = max(resolution_s, JITTER_RTOL * nominal)
+    if timestamped and rate_hz is not None and regular.size and abs(measured - nominal) > tol:
+        raise ValueError(
+            f"rate_hz={rate_hz:g} contradicts the timestamps: their mean interval (gaps "
+            f"excluded) is {measured * 1e3:.6g} ms, i.e. {1 / measured:.6g} Hz; the timestamps "
+            "are the data, so leave rate_hz out (or fix it)"
+        )
+    dev = np.abs(regular - nominal) if regular.size else np.zeros(1)
+    jitter, jitter_rms = float(dev.max()), float(np.sqrt(np.mean(dev**2)))
+    gap_at = np.flatnonzero(is_gap)
+    gaps = [
+        {
+            "line": int(line[i + 1]),
+            "t_s": float(t[i + 1]),
+            "dt_s": float(dt[i]),
+            "missing": max(int(round(dt[i] / nominal)) - 1, 1),
+        }
+        for i in gap_at
+    ]
+    jittery = timestamped and jitter > tol
+    verdict = {
+        (False, False): "uniform",
+        (False, True): "jitter",
+        (True, False): "gaps",
+        (True, True): "irregular",
+    }[(bool(gaps or breaks), bool(jittery))]
+    return Sampling(
+        n=n,
+        # 9 significant digits: the nominal rate, not the float noise of a mean of intervals
+        nominal_rate_hz=float(f"{1.0 / nominal:.9g}") if rate_hz is None else float(rate_hz),
+        mean_rate_hz=float((n - 1) / duration) if duration > 0 else float(1.0 / nominal),
+        rate_source=source,
+        timestamped=timestamped,
+        resolution_s=float(resolution_s),
+        jitter_s=jitter if timestamped else 0.0,
+        jitter_rms_s=jitter_rms if timestamped else 0.0,
+        min_dt_s=float(dt.min()) if dt.size else nominal,
+        max_dt_s=float(dt.max()) if dt.size else nominal,
+        duration_s=duration,
+        gaps=gaps,
+        wraps=[int(w) for w in wraps],
+        breaks=list(breaks),
+        verdict=verdict,
+    )
+
+
+def _resolution(t: np.ndarray) -> float:
+    """The coarsest of 1 ms … 1 µs that every timestamp is a whole multiple of (0 if none)."""
+    sample = t[:: max(1, t.size // 10_000)]
+    for res in _RESOLUTIONS_S:
+        ticks = sample / res
+        # float64 rounding of ms/µs values divided down to seconds: a few ulps of the tick count
+        slack = 1e-6 + 8 * np.finfo(float).eps * np.abs(ticks)
+        if (np.abs(ticks - np.rint(ticks)) <= slack).all():
+            return res
+    return 0.0
