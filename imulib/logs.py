@@ -681,6 +681,7 @@ class _Timestamps:
                 if (
                     d > self.limit
                     and nxt is not None
+                    and nxt < v
                     and self._ahead(nxt - last)
                     and (nxt - last <= 2 * self.limit)
                 ):
@@ -703,8 +704,7 @@ class _Timestamps:
             what = "repeated" if d == 0 else "decreasing"
             reason = f"{what} timestamp {_num(t[i])} after {_num(last - offset)}"
             if self.width is not None and d < 0:
-                reason += (f" (not a counter wrap, which drops by 2^32 = {self.width} to within "
-                           f"{_num(self.limit)} of the next expected value)")  # fmt: skip
+                reason += " (not a counter wrap, which drops by about 2^32)"
             if nxt is not None and self._ahead(nxt - last):
                 self._out_of_sequence(i, reason)
                 continue
@@ -713,7 +713,7 @@ class _Timestamps:
             offset += placed - v
             out[i] = last = placed
             self.breaks.append({
-                "line": int(self.lines[i]), "t_s": placed / self.per_second,
+                "line": int(self.lines[i]), "t_s": float(placed / self.per_second),
                 "reason": f"{reason}, and the clock carries on from there (reset?): a time "
                           "break of unknown length; the next segment is placed one nominal "
                           "interval later",
