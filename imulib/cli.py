@@ -19,13 +19,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .logs import FORMATS, LogFormatError, read_log
+from .sampling import GAP_FACTOR, Sampling, describe_sampling
+from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = ["main"]
 
@@ -36,20 +41,107 @@ class CliError(Exception):
     """A failure to report on stderr with exit status 1."""
 
 
+# --- files: inputs are only read; outputs are checked first and written atomically ----------
+
+FIGURE_FORMATS = (".png", ".pdf", ".svg")
+# Metadata that would make two runs' bytes differ.
+_NO_DATES = {".png": {"Software": None}, ".pdf": {"CreationDate": None}, ".svg": {"Date": None}}
+
+
+def _input_file(path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise CliError(f"file not found: {path}")
+    if path.is_dir():
+        raise CliError(f"{path}: is a directory, not a file")
+    if not os.access(path, os.R_OK):
+        raise CliError(f"{path}: not readable (permission denied)")
+    return path
+
+
+def _check_outputs(args, inputs, **outputs) -> dict:
+    """Check every output path before any work: {option: Path or None}.
+
+    Refused: an output that is one of the inputs, the same path twice, an existing file
+    without ``--force``, a directory, a missing or unwritable parent directory, a suffix the
+    option cannot write.
+    """
+    checked, seen = {}, {}
+    inputs = [Path(p).resolve() for p in inputs]
+    for option, (value, suffixes) in outputs.items():
+        if value is None:
+            checked[option] = None
+            continue
+        path = Path(value)
+        resolved = path.resolve()
+        flag = "-o" if option == "output" else f"--{option}"
+        if path.suffix.lower() not in suffixes:
+            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
+        if resolved in inputs:
+            raise CliError(f"{path}: is an input of this command; refusing to overwrite it")
+        if resolved in seen:
+            raise CliError(f"{path}: given for both {seen[resolved]} and {flag}")
+        seen[resolved] = flag
+        parent = resolved.parent
+        if path.is_dir():
+            raise CliError(f"{path}: is a directory; give a file name")
+        if not parent.is_dir():
+            raise CliError(f"{path}: directory {parent} does not exist")
+        if not os.access(parent, os.W_OK):
+            raise CliError(f"{path}: cannot write in {parent} (permission denied)")
+        if path.exists() and not args.force:
+            raise CliError(f"{path}: exists; use --force to overwrite it")
+        checked[option] = path
+    return checked
+
+
+@contextmanager
+def _atomic(path: Path):
+    """Yield a temporary path next to ``path``; rename it to ``path`` only on success.
+
+    An interrupted or failed run leaves the old file (or none), never a half-written one.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _write_csv(frame: pd.DataFrame, path: Path, **kwargs) -> None:
+    # Floats as their shortest exact repr: every value reads back bit for bit (no %.9g).
+    with _atomic(path) as tmp:
+        frame.to_csv(tmp, **kwargs)
+
+
 # --- input ---------------------------------------------------------------------------------
 
 
-def _add_input_options(p, *, rate_required=False):
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def _add_input_options(p):
     p.add_argument(
         "--format", choices=("csv", *FORMATS), help="input format (default: csv for *.csv)"
     )
-    p.add_argument("--rate", type=float, required=rate_required, metavar="HZ",
-                   help="sample rate in Hz (needed for logs without timestamps)")  # fmt: skip
+    p.add_argument("--rate", type=_positive, metavar="HZ",
+                   help="sample rate in Hz: needed for logs without timestamps; with timestamps "
+                        "it must agree with them")  # fmt: skip
     p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
     p.add_argument("--lenient", action="store_true", help="skip bad lines and report them")
     for role in _SENSOR_OPTIONS:
         p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. LSM303D-{role}")
-        p.add_argument(f"--{role}-full-scale", type=float, metavar="FS")
+        p.add_argument(f"--{role}-full-scale", type=_positive, metavar="FS")
 
 
 def _sensor_kwargs(args):
@@ -63,21 +155,33 @@ def _sensor_kwargs(args):
     return out
 
 
-def _read_input(path, args) -> pd.DataFrame:
-    path = Path(path)
+def _read_input(path, args, progress_label=None) -> pd.DataFrame:
+    """Read a log or CSV; ``df.attrs["sampling"]`` always holds its :class:`Sampling`."""
+    path = _input_file(path)
     fmt = args.format or ("csv" if path.suffix.lower() == ".csv" else None)
     if fmt is None:
         raise CliError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
     if fmt == "csv":
-        if not path.exists():
-            raise CliError(f"file not found: {path}")
         df = pd.read_csv(path)
-        df.attrs["skipped"] = []
+        df.attrs.update(skipped=[], line=np.arange(2, len(df) + 2))  # line 1 is the header
+        if len(df) == 0:
+            raise CliError(f"{path}: no data rows")
+        if "t_s" in df:
+            t = _column(df, "t_s", path)
+            sampling = describe_sampling(t, rate_hz=args.rate, line=df.attrs["line"])
+        elif args.rate is not None:
+            t = np.arange(len(df)) / args.rate
+            sampling = describe_sampling(t, rate_hz=args.rate, timestamped=False)
+        else:
+            raise CliError(f"{path}: no time column t_s; give --rate HZ")
+        df.attrs["sampling"] = sampling
+        df.attrs["rate_hz"] = sampling.nominal_rate_hz
         return df
-    columns = args.columns.split(",") if args.columns else None
+    columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
+    progress = _Progress(progress_label, not args.quiet) if progress_label else None
     return read_log(
         path, fmt, rate_hz=args.rate, strict=not args.lenient, columns=columns,
-        **_sensor_kwargs(args),
+        progress=progress, **_sensor_kwargs(args),
     )  # fmt: skip
 
 
@@ -95,16 +199,18 @@ def _column(df: pd.DataFrame, name: str, path) -> np.ndarray:
     return x
 
 
-def _rate(df: pd.DataFrame, args, path) -> float:
-    if args.rate is not None:
-        return args.rate
-    if "t_s" in df and len(df) > 1:
-        dt = np.diff(df["t_s"].to_numpy())
-        return float(f"{1.0 / np.median(dt):.9g}")  # the nominal rate, not its float noise
-    raise CliError(f"{path}: no time column t_s; give --rate HZ")
+def _times(df: pd.DataFrame, sampling: Sampling) -> np.ndarray:
+    if "t_s" in df:
+        return df["t_s"].to_numpy(dtype=np.float64)
+    return np.arange(len(df)) / sampling.nominal_rate_hz
+
+
+# --- reporting -----------------------------------------------------------------------------
 
 
 def _json_safe(value):
+    if isinstance(value, Sampling):
+        return _json_safe(value.to_dict())
     if isinstance(value, dict):
         return {k: _json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
@@ -123,12 +229,24 @@ def _print_json(obj) -> None:
     sys.stdout.write("\n")
 
 
-def _report_skipped(df, quiet):
+def _report_input(df, args, name=None) -> Sampling:
+    """Print what was skipped and the sampling verdict (stderr); return the Sampling."""
+    prefix = f"imulib: {name}: " if name else "imulib: "
     skipped = df.attrs.get("skipped", [])
-    if skipped and not quiet:
-        lines = ", ".join(str(s["line"]) for s in skipped[:20])
-        more = f" (+{len(skipped) - 20} more)" if len(skipped) > 20 else ""
-        print(f"imulib: skipped {len(skipped)} bad line(s): {lines}{more}", file=sys.stderr)
+    sampling = df.attrs["sampling"]
+    if not args.quiet:
+        if skipped:
+            lines = ", ".join(str(s["line"]) for s in skipped[:20])
+            more = f" (+{len(skipped) - 20} more)" if len(skipped) > 20 else ""
+            print(f"{prefix}skipped {len(skipped)} bad line(s): {lines}{more}", file=sys.stderr)
+        print(f"{prefix}{sampling.summary()}", file=sys.stderr)
+    return sampling
+
+
+def _warn(warnings: list, message: str) -> None:
+    """A plausibility warning: always on stderr (even with --quiet) and in --json."""
+    warnings.append(message)
+    print(f"imulib: warning: {message}", file=sys.stderr)
 
 
 class _Progress:
@@ -154,20 +272,22 @@ class _Progress:
 
 
 def _cmd_decode(args):
-    df = _read_input(args.log, args)
-    _report_skipped(df, args.quiet)
-    out = Path(args.output)
+    out = _check_outputs(args, [args.log], output=(args.output, (".csv", ".parquet")))["output"]
+    df = _read_input(args.log, args, progress_label="decode")
+    sampling = _report_input(df, args)
     if out.suffix.lower() == ".parquet":
         try:
-            df.to_parquet(out, index=False)
+            import pyarrow  # noqa: F401
         except ImportError as e:
             raise CliError(f"writing Parquet needs pyarrow, which is not installed ({e})") from None
+        with _atomic(out) as tmp:
+            df.to_parquet(tmp, index=False)
     else:
-        df.to_csv(out, index=False, float_format="%.9g")
+        _write_csv(df, out, index=False)
     if args.json:
         _print_json({"output": str(out), "rows": len(df), "columns": list(df.columns),
-                     "skipped": df.attrs.get("skipped", []), "gaps": df.attrs.get("gaps", []),
-                     "wraps": df.attrs.get("wraps", [])})  # fmt: skip
+                     "skipped": df.attrs.get("skipped", []), "sampling": sampling,
+                     "gaps": sampling.gaps, "wraps": sampling.wraps})  # fmt: skip
     elif not args.quiet:
         print(f"wrote {out}: {len(df)} rows, columns {', '.join(df.columns)}", file=sys.stderr)
 
@@ -186,15 +306,95 @@ def _parse_taus(text):
 STREAM_THRESHOLD = 20_000_000  # samples: above this, stream with a progress bar
 
 
+def _uniform_record(t, x, sampling: Sampling, how: str, path):
+    """The samples the Allan variance may use, its rate, and a sentence saying what was done.
+
+    The Allan variance assumes uniform sampling (NIST SP 1065 §5.2). ``how``: "refuse" (the
+    default), "longest-segment" (the longest stretch without a gap, itself uniform) or
+    "resample" (linear interpolation onto a uniform grid at the nominal rate).
+    """
+    rate = sampling.nominal_rate_hz
+    if sampling.uniform:
+        return x, rate, f"uniform sampling: analysed at {rate:.9g} Hz"
+    if how == "refuse":
+        raise CliError(
+            f"{path}: the Allan variance needs uniform sampling, and this record is not: "
+            f"{sampling.summary().removeprefix('sampling: ')}. Use --irregular longest-segment "
+            "(the longest stretch without a gap) or --irregular resample (linear "
+            f"interpolation onto a {rate:.6g} Hz grid, which smooths the shortest τ)"
+        )
+    if how == "resample":
+        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1) / rate
+        return (
+            np.interp(grid, t, x),
+            rate,
+            (
+                f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
+                f"({grid.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
+                "interpolation averages neighbours, so σ at the shortest τ is biased low"
+            ),
+        )
+    cuts = np.flatnonzero(np.diff(t) > GAP_FACTOR / rate) + 1
+    starts, stops = np.r_[0, cuts], np.r_[cuts, t.size]
+    k = int(np.argmax(stops - starts))
+    lo, hi = int(starts[k]), int(stops[k])
+    seg = describe_sampling(t[lo:hi], resolution_s=sampling.resolution_s or None)
+    if not seg.uniform:
+        raise CliError(
+            f"{path}: even the longest segment without a gap (samples {lo}-{hi - 1}) is not "
+            f"uniform: {seg.summary().removeprefix('sampling: ')}; use --irregular resample"
+        )
+    return (
+        x[lo:hi],
+        seg.nominal_rate_hz,
+        (
+            f"analysed the longest segment without a gap: samples {lo}-{hi - 1} of {t.size} "
+            f"({hi - lo} samples, t = {t[lo]:.6g}-{t[hi - 1]:.6g} s) at "
+            f"{seg.nominal_rate_hz:.9g} Hz; "
+            f"{len(starts)} segment(s) in all"
+        ),
+    )
+
+
+# Fewer τ values than terms in the fit, or clusters at the longest τ, make terms unidentifiable.
+_MIN_TAUS = 5
+_MIN_CLUSTERS = 10
+
+
+def _allan_warnings(result, terms, n_samples, warnings):
+    n_taus = int(result.tau_s.size)
+    if n_taus < _MIN_TAUS:
+        _warn(warnings, (
+            f"only {n_taus} averaging time(s) from {n_samples} samples: five noise terms "
+            f"(Q, N, B, K, R) need at least {_MIN_TAUS} τ values to be told apart; the terms "
+            "below are not identified by these data"
+        ))  # fmt: skip
+    few = np.flatnonzero(np.asarray(result.n) < _MIN_CLUSTERS)
+    if few.size:
+        _warn(warnings, (
+            f"{few.size} τ value(s) rest on fewer than {_MIN_CLUSTERS} terms (τ ≥ "
+            f"{result.tau_s[few[0]]:.4g} s: n = {int(result.n[few[0]])} … "
+            f"{int(result.n[few[-1]])}); their intervals are wide and the noise terms read "
+            "there are unreliable"
+        ))  # fmt: skip
+
+
 def _cmd_allan(args):
     from . import allan
 
-    df = _read_input(args.file, args)
-    _report_skipped(df, args.quiet)
+    out = _check_outputs(args, [args.file], output=(args.output, FIGURE_FORMATS),
+                         csv=(args.csv, (".csv",)))  # fmt: skip
+    df = _read_input(args.file, args, progress_label="allan")
+    sampling = _report_input(df, args)
     x = _column(df, args.column, args.file)
-    rate = _rate(df, args, args.file)
+    x, rate, decision = _uniform_record(_times(df, sampling), x, sampling, args.irregular,
+                                        args.file)  # fmt: skip
+    if not args.quiet:
+        print(f"imulib: {decision}", file=sys.stderr)
     taus = _parse_taus(args.taus)
     unit = args.unit if args.unit is not None else _unit_of(args.column)
+    if x.size < 3:
+        raise CliError(f"{args.file}: {x.size} sample(s); the Allan variance needs at least 3")
     if x.size > STREAM_THRESHOLD:
         result = allan.adev_stream(
             x, rate, taus, unit=unit, progress=_Progress("allan", not args.quiet)
@@ -202,18 +402,21 @@ def _cmd_allan(args):
     else:
         result = allan.adev(x, rate, taus, unit=unit)
     terms = allan.noise_terms(result).to_frame()
+    warnings = []
+    _allan_warnings(result, terms, x.size, warnings)
     table = pd.DataFrame(
         {"tau_s": result.tau_s, "adev": result.adev, "lo": result.lo, "hi": result.hi,
          "n": result.n}
     )  # fmt: skip
-    if args.csv:
-        table.to_csv(args.csv, index=False, float_format="%.9g")
-    if args.output:
-        _plot_allan(result, args.output, f"{Path(args.file).name}: {args.column}")
+    if out["csv"]:
+        _write_csv(table, out["csv"], index=False)
+    if out["output"]:
+        _plot_allan(result, out["output"], f"{Path(args.file).name}: {args.column}")
     if args.json:
         _print_json({"tau_s": result.tau_s, "adev": result.adev, "lo": result.lo,
                      "hi": result.hi, "n": result.n, "unit": unit, "rate_hz": rate,
-                     "n_samples": int(x.size),
+                     "n_samples": int(x.size), "sampling": sampling, "decision": decision,
+                     "warnings": warnings,
                      "noise_terms": terms.reset_index().to_dict(orient="records")})  # fmt: skip
     else:
         with pd.option_context("display.width", 120, "display.max_columns", 20):
@@ -243,11 +446,12 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path):
-    from .plotting import close, save_figure
+def _save(fig, path: Path):
+    from .plotting import close
 
-    path = Path(path)
-    save_figure(fig, path.with_suffix("").name, path.parent)
+    suffix = path.suffix.lower()
+    with _atomic(path) as tmp:
+        fig.savefig(tmp, format=suffix[1:], metadata=_NO_DATES[suffix])
     close(fig)
 
 
@@ -262,53 +466,92 @@ def _plot_allan(result, path, title):
     _save(fig, path)
 
 
+# float64 keeps ~16 digits: a P0 this many times the measurement variance loses them all in
+# the first update P − K H P (Bar-Shalom et al. 2001, §5.2.3 on the Joseph form's motivation).
+_P0_PRECISION_RATIO = 1e12
+
+
+def _kalman_warnings(args, model, warnings):
+    r_min = float(np.min(np.diag(model.R)))
+    ratio = args.p0 / r_min
+    if ratio > _P0_PRECISION_RATIO:
+        _warn(warnings, (
+            f"--p0 {args.p0:g} is {ratio:.3g} × the measurement variance r = {r_min:g}: the "
+            "first update subtracts numbers that differ in their 16th digit and the covariance "
+            "loses its precision; a P0 a few orders of magnitude above r is uninformative enough"
+        ))  # fmt: skip
+    q_step = float(np.max(np.diag(model.Q)))
+    if q_step / r_min > _P0_PRECISION_RATIO:
+        _warn(warnings, (
+            f"--q {args.q:g} gives a process noise per step of up to {q_step:.3g}, "
+            f"{q_step / r_min:.3g} × r: the filter loses precision (and just follows z)"
+        ))  # fmt: skip
+
+
 def _cmd_kalman(args):
     from . import kalman, models
 
+    out = _check_outputs(args, [args.file], output=(args.output, FIGURE_FORMATS),
+                         csv=(args.csv, (".csv",)))  # fmt: skip
     df = _read_input(args.file, args)
-    _report_skipped(df, args.quiet)
+    sampling = _report_input(df, args)
     columns = args.column
     z = np.column_stack([_column(df, c, args.file) for c in columns])
-    rate = _rate(df, args, args.file)
-    dt = 1.0 / rate
-    axes = len(columns)
+    t = _times(df, sampling)
+    rate = sampling.nominal_rate_hz
+    # Time is data: a record that is not uniform is filtered with each step's own interval.
+    dt_s = None if sampling.uniform else np.diff(t, prepend=t[0] - 1.0 / rate)
+    steps = (f"uniform steps of {1e3 / rate:.6g} ms" if dt_s is None else
+             "time-varying steps: F and Q from each interval of the timestamps")  # fmt: skip
     build, default_measure = {
         "cv": (models.constant_velocity, "velocity"),
         "wiener": (models.constant_acceleration, "acceleration"),
     }[args.model]
     model = build(
-        dt, args.q, args.r, axes=axes, measure=args.measure or default_measure, q_form=args.q_form
-    )
+        1.0 / rate, args.q, args.r, axes=len(columns), measure=args.measure or default_measure,
+        q_form=args.q_form,
+    )  # fmt: skip
+    warnings = []
+    _kalman_warnings(args, model, warnings)
     n = model.F.shape[0]
-    x0 = np.zeros(n)
-    P0 = np.eye(n) * args.p0
-    result = kalman.run(model, z if axes > 1 else z[:, 0], x0=x0, P0=P0)
-    t = df["t_s"].to_numpy() if "t_s" in df else np.arange(len(df)) * dt
-    names = list(model.state_names)
+    result = kalman.run(
+        model, z if len(columns) > 1 else z[:, 0], x0=np.zeros(n), P0=np.eye(n) * args.p0,
+        dt_s=dt_s,
+    )  # fmt: skip
     std = np.sqrt(np.einsum("kii->ki", np.asarray(result.P)))
+    if not (np.isfinite(result.x).all() and np.isfinite(std).all()):
+        raise CliError(
+            f"{args.file}: the filter's estimates overflowed (non-finite values); "
+            f"--p0 {args.p0:g} and --q {args.q:g} are too large for float64"
+        )
+    names = list(model.state_names)
     table = pd.DataFrame({"t_s": t})
     for j, c in enumerate(columns):
         table[f"z_{c}"] = z[:, j]
     for i, name in enumerate(names):
         table[name] = result.x[:, i]
         table[f"std_{name}"] = std[:, i]
-    if args.csv:
-        table.to_csv(args.csv, index=False, float_format="%.9g")
-    if args.output:
-        _plot_kalman(t, table, names, args.output, f"{Path(args.file).name}: {args.model}")
+    if out["csv"]:
+        _write_csv(table, out["csv"], index=False)
+    if out["output"]:
+        _plot_kalman(t, table, names, out["output"], f"{Path(args.file).name}: {args.model}")
     summary = {
         "model": args.model,
         "state_names": names,
         "rate_hz": rate,
+        "steps": steps,
         "n": len(t),
         "final_state": result.x[-1],
         "final_std": std[-1],
-        "mean_nis": float(np.mean(result.nis)),
+        "mean_nis": float(np.nanmean(result.nis)),
         "method": result.method,
+        "sampling": sampling,
+        "warnings": warnings,
     }
     if args.json:
         _print_json(summary)
     elif not args.quiet:
+        print(f"imulib: {steps}", file=sys.stderr)
         for name, value, s in zip(names, result.x[-1], std[-1], strict=True):
             print(f"{name:>3} = {value: .6g} ± {s:.3g}")
         print(f"mean NIS = {summary['mean_nis']:.3f} (expected {z.shape[1]})")
@@ -329,6 +572,37 @@ def _plot_kalman(t, table, names, path, title):
     _save(fig, path)
 
 
+def _check_orientations(means: dict, files: dict, g: float) -> float:
+    """Refuse six averages that are not the six orientations; return cond([mean, 1]).
+
+    Each position must read more than g/2 along its axis with the right sign and less than
+    g/2 on the others. For six ideal positions the matrix of [mean, 1] rows has condition
+    number √2·g/√6 ≈ 5.7 (g = 9.81 m/s²); the same file six times makes it singular.
+    """
+    rows = np.array([[*m, 1.0] for m in means.values()])
+    cond = float(np.linalg.cond(rows))
+    problems = []
+    for position, m in means.items():
+        axis, sign = "xyz".index(position[1]), 1.0 if position[0] == "+" else -1.0
+        others = np.delete(np.abs(m), axis)
+        if not (sign * m[axis] > g / 2 and (others < g / 2).all()):
+            shown = ", ".join(f"{v:.3g}" for v in m)
+            problems.append(f"{position} ({files[position]}) reads ({shown}) m/s²")
+    names = list(means)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            if np.allclose(means[a], means[b], rtol=0, atol=1e-3 * g):
+                problems.append(f"{a} and {b} read the same ({files[a]}, {files[b]})")
+    if problems:
+        raise CliError(
+            "the six files are not the six orientations +x -x +y -y +z -z (axis up): "
+            + "; ".join(problems)
+            + f"; condition number of the [mean, 1] matrix {cond:.3g} (≈ 5.7 for six true "
+            "positions)"
+        )
+    return cond
+
+
 POSITIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 
 
@@ -337,21 +611,35 @@ def _cmd_calibrate(args):
 
     if len(args.files) != 6:
         raise CliError("calibrate needs six files, in the order +x -x +y -y +z -z (axis up)")
-    measured = {}
+    out = _check_outputs(args, args.files, csv=(args.csv, (".csv",)))
+    measured, samplings, files = {}, {}, {}
     for position, file in zip(POSITIONS, args.files, strict=True):
         df = _read_input(file, args)
-        _report_skipped(df, args.quiet)
+        samplings[position] = _report_input(df, args, name=f"{position} {file}")
         cols = [f"a{a}_mps2" for a in "xyz"]
         measured[position] = np.column_stack([_column(df, c, file) for c in cols])
+        files[position] = file
+    means = {p: m.mean(axis=0) for p, m in measured.items()}
+    cond = _check_orientations(means, files, args.g)
     result = calibration.six_position(measured, g_mps2=args.g)
+    warnings = []
+    residual = getattr(result, "residual_rms", None)
+    if residual is not None and residual > 0.01 * args.g:
+        _warn(warnings, (
+            f"residual rms {residual:.3g} m/s² ({residual / args.g * 1e3:.3g} mg): the model "
+            "(bias, scale factor, misalignment) does not explain the six positions; check "
+            "that the board was still and each axis really pointed up"
+        ))  # fmt: skip
     frame = result.to_frame()
-    if args.csv:
-        frame.to_csv(args.csv, float_format="%.9g")
+    if out["csv"]:
+        _write_csv(frame, out["csv"])
     if args.json:
         _print_json({"parameters": frame.reset_index().to_dict(orient="records"),
-                     "residual_rms": getattr(result, "residual_rms", None)})  # fmt: skip
+                     "residual_rms": residual, "condition_number": cond,
+                     "sampling": samplings, "warnings": warnings})  # fmt: skip
     else:
         print(frame.to_string())
+        print(f"\nresidual rms {residual:.3g} m/s²; condition number of the positions {cond:.3g}")
 
 
 # --- parser --------------------------------------------------------------------------------
@@ -378,8 +666,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--column", required=True, help="column to analyse, e.g. az_mps2")
     p.add_argument("--taus", default="octave", help="octave, decade, all or a list 0.1,1,10 (s)")
     p.add_argument("--unit", help="unit of the column (default from its name: m/s^2, rad/s)")
-    p.add_argument("-o", "--output", help="PNG of the Allan deviation")
+    p.add_argument("-o", "--output", help="figure of the Allan deviation (.png, .pdf, .svg)")
     p.add_argument("--csv", help="CSV of tau_s, adev, lo, hi, n")
+    p.add_argument(
+        "--irregular", choices=("refuse", "longest-segment", "resample"), default="refuse",
+        help="what to do with a record that is not uniformly sampled (gaps, jitter): refuse "
+             "(default), analyse the longest stretch without a gap, or resample it linearly",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_allan)
 
     p = sub.add_parser("kalman", help="run the CV or Wiener Kalman filter on a log")
@@ -393,24 +686,32 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--measure", help="measured quantity (cv: velocity/position; wiener: acceleration)"
     )
-    p.add_argument("--q", type=float, default=1e-3, help="process noise (spectral density)")
-    p.add_argument("--r", type=float, default=1e-2, help="measurement noise variance")
+    p.add_argument("--q", type=_positive, default=1e-3, help="process noise (spectral density)")
+    p.add_argument("--r", type=_positive, default=1e-2, help="measurement noise variance")
     p.add_argument("--q-form", choices=("continuous", "discrete"), default="continuous")
-    p.add_argument("--p0", type=float, default=1.0, help="initial covariance (× identity)")
-    p.add_argument("-o", "--output", help="PNG of the estimates")
+    p.add_argument("--p0", type=_positive, default=1.0, help="initial covariance (× identity)")
+    p.add_argument("-o", "--output", help="figure of the estimates (.png, .pdf, .svg)")
     p.add_argument("--csv", help="CSV of the estimates and their standard deviations")
     p.set_defaults(func=_cmd_kalman)
 
     p = sub.add_parser("calibrate", help="six-position calibration -> parameter table")
     p.add_argument("files", nargs="+", help="six static logs: +x -x +y -y +z -z (axis up)")
     _add_input_options(p)
-    p.add_argument("--g", type=float, default=9.80665, help="local gravity, m/s² (default g0)")
+    p.add_argument(
+        "--g",
+        type=_positive,
+        default=STANDARD_GRAVITY_MPS2,
+        help="local gravity, m/s² (default g0)",
+    )
     p.add_argument("--csv", help="CSV of the parameter table")
     p.set_defaults(func=_cmd_calibrate)
 
     for action in sub.choices.values():
         action.add_argument("--json", action="store_true", help="print one JSON object")
         action.add_argument("-q", "--quiet", action="store_true", help="no progress or notes")
+        action.add_argument(
+            "--force", action="store_true", help="overwrite existing output files (never an input)"
+        )
     return parser
 
 
@@ -428,8 +729,12 @@ def main(argv=None) -> int:
     except LogFormatError as e:
         print(f"imulib: error: {e}", file=sys.stderr)
         return 1
-    except (CliError, ValueError, TypeError, FileNotFoundError, KeyError) as e:
+    except (CliError, ValueError, TypeError, KeyError, ArithmeticError, np.linalg.LinAlgError) as e:
         print(f"imulib: error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # file system: name the path once, no traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"imulib: error: {where}{e.strerror or e}", file=sys.stderr)
         return 1
     return 0
 
