@@ -30,7 +30,7 @@ import pandas as pd
 
 from .logs import FORMATS, LogFormatError, read_log
 from .sampling import GAP_FACTOR, Sampling, describe_sampling
-from .sensors import STANDARD_GRAVITY_MPS2
+from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = ["main"]
 
@@ -75,10 +75,10 @@ def _check_outputs(args, inputs, **outputs) -> dict:
         path = Path(value)
         resolved = path.resolve()
         flag = "-o" if option == "output" else f"--{option}"
-        if path.suffix.lower() not in suffixes:
-            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
         if resolved in inputs:
             raise CliError(f"{path}: is an input of this command; refusing to overwrite it")
+        if path.suffix.lower() not in suffixes:
+            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
         if resolved in seen:
             raise CliError(f"{path}: given for both {seen[resolved]} and {flag}")
         seen[resolved] = flag
@@ -166,14 +166,17 @@ def _read_input(path, args, progress_label=None) -> pd.DataFrame:
         df.attrs.update(skipped=[], line=np.arange(2, len(df) + 2))  # line 1 is the header
         if len(df) == 0:
             raise CliError(f"{path}: no data rows")
-        if "t_s" in df:
-            t = _column(df, "t_s", path)
-            sampling = describe_sampling(t, rate_hz=args.rate, line=df.attrs["line"])
-        elif args.rate is not None:
-            t = np.arange(len(df)) / args.rate
-            sampling = describe_sampling(t, rate_hz=args.rate, timestamped=False)
-        else:
-            raise CliError(f"{path}: no time column t_s; give --rate HZ")
+        try:
+            if "t_s" in df:
+                t = _column(df, "t_s", path)
+                sampling = describe_sampling(t, rate_hz=args.rate, line=df.attrs["line"])
+            elif args.rate is not None:
+                t = np.arange(len(df)) / args.rate
+                sampling = describe_sampling(t, rate_hz=args.rate, timestamped=False)
+            else:
+                raise CliError(f"{path}: no time column t_s; give --rate HZ")
+        except ValueError as e:
+            raise CliError(f"{path}: {e}") from None
         df.attrs["sampling"] = sampling
         df.attrs["rate_hz"] = sampling.nominal_rate_hz
         return df

@@ -47,6 +47,7 @@ __all__ = [
     "StateSpaceModel",
     "constant_acceleration",
     "constant_velocity",
+    "discretize",
     "observability",
 ]
 
@@ -454,6 +455,48 @@ class Observability:
     def observable(self) -> bool:
         """True when every state is observable."""
         return self.rank == self.n
+
+
+def discretize(model: StateSpaceModel, dt_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """F and Q of ``model`` for each of the intervals ``dt_s`` (irregular sampling).
+
+    The same exact discretisation as the constructors (thesis eqs. 4.18-4.21, 4.29-4.31),
+    evaluated once per distinct interval.
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+    dt_s : array_like, shape (N,)
+        The interval before each step, s, finite and ≥ 0 (0: two samples at the same time,
+        F = I and Q = 0).
+
+    Returns
+    -------
+    F, Q : ndarray, shape (U, n, n)
+        One transition and process-noise covariance per distinct interval.
+    index : ndarray of int, shape (N,)
+        ``F[index[k]]``, ``Q[index[k]]`` belong to step k.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> m = constant_velocity(0.01, q=1.0, r=1.0, axes=1)
+    >>> F, Q, index = discretize(m, [0.01, 0.02, 0.01])
+    >>> F[index[1]][0, 1], index.tolist()
+    (np.float64(0.02), [0, 1, 0])
+    """
+    dt = np.asarray(dt_s, dtype=np.float64).reshape(-1)
+    if not (np.isfinite(dt).all() and (dt >= 0).all()):
+        raise ValueError("dt_s must be finite intervals ≥ 0 s")
+    unique, index = np.unique(dt, return_inverse=True)
+    F = np.array([block_diag(*[_transition_block(d, model.order)] * model.axes) for d in unique])
+    Q = np.array(
+        [
+            block_diag(*[_q_block(d, model.order, model.q_form) * qa for qa in model.q])
+            for d in unique
+        ]
+    )
+    return F, Q, index
 
 
 def observability(model: StateSpaceModel, *, rtol: float = 1e-10) -> Observability:

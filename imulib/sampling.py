@@ -223,11 +223,13 @@ def describe_sampling(
     tol = max(resolution_s, JITTER_RTOL * nominal)
     if timestamped and rate_hz is not None and regular.size and abs(measured - nominal) > tol:
         raise ValueError(
-            f"rate_hz={rate_hz:g} contradicts the timestamps: their mean interval (gaps "
+            f"the nominal rate {rate_hz:g} Hz (rate_hz, --rate) contradicts the timestamps: "
+            "their mean interval (gaps "
             f"excluded) is {measured * 1e3:.6g} ms, i.e. {1 / measured:.6g} Hz; the timestamps "
             "are the data, so leave rate_hz out (or fix it)"
         )
     dev = np.abs(regular - nominal) if regular.size else np.zeros(1)
+    dev[dev <= 8 * np.finfo(float).eps * np.abs(t).max()] = 0.0  # float rounding of t, not jitter
     jitter, jitter_rms = float(dev.max()), float(np.sqrt(np.mean(dev**2)))
     gap_at = np.flatnonzero(is_gap)
     gaps = [

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from imulib.models import StateSpaceModel
+from imulib.models import StateSpaceModel, discretize
 
 from ._checks import check_method, check_model, check_P0, check_x0, check_z
 from .exact import Covariance, constant_gain_tail
@@ -272,10 +272,14 @@ def _filter(
     P0: np.ndarray,
     method: str,
     finite: np.ndarray | None,
+    steps: tuple | None = None,
 ) -> _Filtered:
     """Shared engine of run (B = 1) and run_many; ``zT`` has shape (B, m, N) (any strides).
 
     ``finite`` is None when every measurement is finite, else the (N, m) mask of usable ones.
+    ``steps`` is None for the model's own constant step, else ``(F, Q, index)`` of
+    :func:`imulib.models.discretize`: step k then predicts with ``F[index[k]]``,
+    ``Q[index[k]]`` (irregular sampling; the constant-gain fast path needs a constant step).
     The estimates are built component-major, (B, n, N), so that every state's sequence is
     contiguous for the compiled recursions; the caller gets a (B, N, n) view.
     """
@@ -293,12 +297,15 @@ def _filter(
     K_head = np.zeros((N, n, m))
     S_head = np.empty((N, m, m))
 
-    watch = _GainWatch() if method != "recursive" and finite is None else None
+    watch = _GainWatch() if method != "recursive" and finite is None and steps is None else None
     complete = None if finite is None else finite.all(axis=1).tolist()
     x = np.broadcast_to(x0, (B, n)).copy() if x0.ndim == 1 else x0.copy()
     P = P0
     h = N  # first step of the constant-gain tail (N: none)
     for k in range(N):
+        if steps is not None:  # this step's own interval
+            F, Q = steps[0][steps[2][k]], steps[1][steps[2][k]]
+            FT = F.T
         # Predict.
         P_prior = F @ P @ FT + Q
         x_prior = x @ FT
@@ -360,6 +367,7 @@ def run(
     x0: np.ndarray,
     P0: np.ndarray,
     method: str = "auto",
+    dt_s=None,
 ) -> KalmanResult:
     """Run the Kalman filter over a record of measurements.
 
@@ -380,6 +388,11 @@ def run(
         ``"auto"`` takes the exact fast path when the record has no NaN and the gain converges
         within the record; ``"recursive"`` forces the plain predict/update loop;
         ``"steady-state"`` requires the fast path and raises if it cannot be taken.
+    dt_s : array_like, shape (N,), optional
+        The interval before each measurement, s (e.g. ``np.diff(t_s, prepend=t_s[0] - dt)``):
+        each step then predicts over its own interval, with F and Q from
+        :func:`imulib.models.discretize`. Default: every step is ``model.dt``. Intervals that
+        all equal ``model.dt`` (to 1e-12 relative) keep the fast path; others use the loop.
 
     Returns
     -------
@@ -418,7 +431,10 @@ def run(
         raise ValueError("method='steady-state' needs a record without NaN measurements")
     x0 = check_x0(model, x0)
     P0 = check_P0(model, P0)
-    out = _filter(model, z.T[None], x0, P0, method, finite)
+    steps = _steps(model, dt_s, z.shape[0])
+    if method == "steady-state" and steps is not None:
+        raise ValueError("method='steady-state' needs a constant step (dt_s varies)")
+    out = _filter(model, z.T[None], x0, P0, method, finite, steps)
     nan_steps = np.arange(0) if finite is None else np.flatnonzero(~finite.all(axis=1))
     return KalmanResult(
         x=out.x[0],
@@ -431,6 +447,20 @@ def run(
         state_names=model.state_names,
         _cov=out.cov,
     )
+
+
+def _steps(model: StateSpaceModel, dt_s, N: int):
+    """None for constant steps of model.dt, else (F, Q, index) for each step's interval."""
+    if dt_s is None:
+        return None
+    dt = np.asarray(dt_s, dtype=np.float64)
+    if dt.shape != (N,):
+        raise ValueError(
+            f"dt_s must have one interval per measurement, shape ({N},); got {dt.shape}"
+        )
+    if np.allclose(dt, model.dt, rtol=1e-12, atol=0):
+        return None
+    return discretize(model, dt)
 
 
 def run_many(
