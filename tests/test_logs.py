@@ -213,3 +213,155 @@ def test_missing_file(tmp_path):
 
 def test_public_names():
     assert imulib.read_log is read_log and issubclass(imulib.LogFormatError, ValueError)
+
+
+# --- issue 14: timestamps are data, strict means strict ---------------------------------------
+
+
+def test_truncated_last_line_cut_inside_a_number(tmp_path):
+    # Issue 14 defect 3: "-400" cut to "-4" parsed fine, even in strict mode.
+    p = write(tmp_path, "A: 1 2 16384 M: 4 5 -400\nA: 1 2 16384 M: 4 5 -4")
+    with pytest.raises(LogFormatError, match="truncated last line.*'-4'") as info:
+        read_log(p, "pololu", rate_hz=10)
+    assert (info.value.line, info.value.field) == (2, "mz")
+    df = read_log(p, "pololu", rate_hz=10, strict=False)
+    assert len(df) == 1 and [s["line"] for s in df.attrs["skipped"]] == [2]
+    # "16384" cut to "16" in the last column of a columns log
+    p = write(tmp_path, "0 1 16384\n10 1 16384\n20 1 16", "c.txt")
+    with pytest.raises(LogFormatError, match="truncated last line") as info:
+        read_log(p, "columns", columns=["t_ms", "ax_counts", "az_counts"])
+    assert (info.value.line, info.value.field) == (3, "az_counts")
+    # The same last line with its newline is a complete line: accepted.
+    p = write(tmp_path, "0 1 16384\n10 1 16384\n20 1 16\n", "d.txt")
+    assert len(read_log(p, "columns", columns=["t_ms", "ax_counts", "az_counts"])) == 3
+
+
+@pytest.mark.parametrize(
+    ("name", "text"),
+    [
+        ("bom", "\ufeff0 120 1\n10 121 1"),
+        ("float in counts", "0 120.0 1\n10 121 1"),
+        ("inline comment", "0 120 1 # note\n10 121 1"),
+        ("arabic digits", "0 \u0661\u0662\u0660 1\n10 121 1"),
+        ("full-width digits", "0 \uff11\uff12\uff10 1\n10 121 1"),
+        ("underscore", "0 1_20 1\n10 121 1"),
+    ],
+)
+def test_acceptance_does_not_depend_on_the_final_newline(tmp_path, name, text):
+    # Issue 14 defect 8: accepted with a final newline, refused without (or the reverse).
+    cols = ["t_ms", "ax_counts", "az_counts"]
+    outcomes = []
+    for ending in ("", "\n"):
+        p = write(tmp_path, text + ending, f"{len(ending)}.txt")
+        try:
+            df = read_log(p, "columns", columns=cols)
+            outcomes.append(("ok", df["ax_mps2"].tolist()))
+        except LogFormatError as e:
+            outcomes.append(("error", e.line, e.field))
+    assert outcomes[0] == outcomes[1]
+    # Only a BOM (an encoding mark before the first byte, not data) is accepted.
+    assert (outcomes[0][0] == "ok") == (name == "bom")
+    if name != "bom":  # the inline comment makes extra fields: the line as a whole is wrong
+        assert outcomes[0][1:] == (1, "line" if name == "inline comment" else "ax_counts")
+
+
+def test_column_names_with_spaces_are_refused(tmp_path):
+    p = write(tmp_path, "0 1\n")
+    with pytest.raises(ValueError, match="spaces"):
+        read_log(p, "columns", columns=["t_ms", " ax_counts"])
+
+
+def test_one_corrupt_timestamp_is_not_a_millis_wrap(tmp_path):
+    # Issue 14 defect 4: 4,000,000,000 in a log at t ≈ 1 s shifted the rest by 49.7 days.
+    p = columns_log(tmp_path, [1000, 1010, 1020, 4_000_000_000, 1040, 1050])
+    with pytest.raises(LogFormatError, match="out of sequence") as info:
+        read_log(p, "columns", columns=COLS)
+    assert (info.value.line, info.value.field) == (4, "t_ms")
+    df = read_log(p, "columns", columns=COLS, strict=False)
+    assert df["t_s"].tolist() == [1.0, 1.01, 1.02, 1.04, 1.05]
+    assert [s["line"] for s in df.attrs["skipped"]] == [4] and df.attrs["wraps"] == []
+    assert df.attrs["gaps"][0]["line"] == 5  # the sample slot of line 4 is a reported gap
+
+
+def test_micros_wraparound_is_unwrapped(tmp_path):
+    # micros() wraps after 2³² µs = 71.6 min; 10 ms steps across the wrap.
+    wrap = 2**32
+    times = [(wrap - 30_000 + 10_000 * i) % wrap for i in range(8)]
+    p = columns_log(tmp_path, times)
+    df = read_log(p, "columns", columns=["t_us", *COLS[1:]])
+    np.testing.assert_allclose(np.diff(df["t_s"]), 0.01, rtol=0, atol=1e-9)
+    assert df.attrs["wraps"] == [4] and df.attrs["sampling"].verdict == "uniform"
+
+
+def test_a_drop_that_is_not_a_wrap_is_an_error_or_a_reported_break(tmp_path):
+    # The clock goes back (a reset) and carries on from there: neither a wrap nor one bad line.
+    p = columns_log(tmp_path, [1000, 1010, 1020, 5, 15, 25])
+    with pytest.raises(LogFormatError, match="not a counter wrap") as info:
+        read_log(p, "columns", columns=COLS)
+    assert info.value.line == 4
+    df = read_log(p, "columns", columns=COLS, strict=False)
+    assert len(df) == 6 and np.all(np.diff(df["t_s"]) > 0)
+    sampling = df.attrs["sampling"]
+    assert [b["line"] for b in sampling.breaks] == [4] and sampling.verdict == "gaps"
+    assert "time break" in sampling.summary()
+
+
+def test_wrap_must_land_near_the_next_expected_sample(tmp_path):
+    # A drop of 2³² - 5000 ms is no wrap at 10 ms steps: it would hide a 5 s jump.
+    wrap = 2**32
+    p = columns_log(tmp_path, [wrap - 30, wrap - 20, wrap - 10, 5000, 5010, 5020])
+    with pytest.raises(LogFormatError, match="not a counter wrap"):
+        read_log(p, "columns", columns=COLS)
+
+
+def test_lenient_mode_keeps_the_sample_slots_of_dropped_lines(tmp_path):
+    # Issue 14 defect 5: 100 lines at 10 Hz, every other one bad. The last row is line 99,
+    # slot 98, at 9.8 s (it was at 4.9 s), and each dropped line is a reported gap.
+    lines = [GOOD if i % 2 == 0 else "A: x\n" for i in range(100)]
+    df = read_log(write(tmp_path, "".join(lines)), "pololu", rate_hz=10, strict=False)
+    assert len(df) == 50 and df["t_s"].iloc[-1] == pytest.approx(9.8)
+    np.testing.assert_allclose(df["t_s"], (df.attrs["line"] - 1) / 10)
+    assert df.attrs["sampling"].missing == 49 and len(df.attrs["skipped"]) == 50
+
+
+def test_fast_millis_log_repeats_timestamps_without_losing_samples(tmp_path):
+    # Issue 14 defect 5: 2 kHz stamped by millis() repeats each value; no sample is a duplicate.
+    p = columns_log(tmp_path, [i // 2 for i in range(200)])
+    for strict in (True, False):
+        df = read_log(p, "columns", columns=COLS, strict=strict)
+        assert len(df) == 200 and df.attrs["skipped"] == []
+        assert df.attrs["rate_hz"] == pytest.approx(2000, rel=0.01)
+
+
+def test_rate_that_contradicts_the_timestamps_is_refused(tmp_path):
+    p = columns_log(tmp_path, [0, 10, 20, 30])
+    with pytest.raises(ValueError, match="contradicts the timestamps"):
+        read_log(p, "columns", columns=COLS, rate_hz=50)
+    assert read_log(p, "columns", columns=COLS, rate_hz=100).attrs["rate_hz"] == 100
+
+
+def test_nominal_rate_is_recorded_once_in_attrs(tmp_path):
+    # 150 Hz stamped by millis(): the rate is the mean interval's, not the median's.
+    times = np.r_[0, np.cumsum(np.tile([6, 7, 7], 50))]
+    df = read_log(columns_log(tmp_path, times), "columns", columns=COLS)
+    assert df.attrs["rate_hz"] == df.attrs["sampling"].nominal_rate_hz == pytest.approx(150)
+
+
+def test_chunked_reading_agrees_across_chunk_boundaries(tmp_path, monkeypatch):
+    # Small chunks: the fast path, a bad line (slow path) and the cut check span chunks.
+    from imulib import logs
+
+    monkeypatch.setattr(logs, "CHUNK_BYTES", 256)
+    text = GOOD * 40 + "A: 1 2 x M: 4 5 6\n" + GOOD * 40
+    p = write(tmp_path, text)
+    seen = []
+    df = read_log(p, "pololu", rate_hz=10, strict=False, progress=seen.append)
+    assert len(df) == 80 and [s["line"] for s in df.attrs["skipped"]] == [41]
+    assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) > 5
+    assert df.attrs["line"].tolist() == [*range(1, 41), *range(42, 82)]
+    np.testing.assert_allclose(df["t_s"], (df.attrs["line"] - 1) / 10)
+
+
+def test_directory_is_not_a_log(tmp_path):
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        read_log(tmp_path, "pololu", rate_hz=1)

@@ -1,0 +1,67 @@
+"""imulib.sampling.describe_sampling: the one owner of "what is this record's sampling"."""
+
+import numpy as np
+import pytest
+
+from imulib.sampling import GAP_FACTOR, describe_sampling
+
+
+def test_uniform_record_from_timestamps():
+    t = np.arange(1000) * 0.01
+    s = describe_sampling(t)
+    assert s.verdict == "uniform" and s.uniform and s.gaps == []
+    assert s.nominal_rate_hz == 100.0 and s.rate_source == "timestamps"
+    assert s.resolution_s == 1e-3 and s.jitter_s == 0.0
+
+
+def test_millis_rounding_is_not_jitter_and_the_rate_is_the_mean():
+    # 150 Hz stamped by millis(): intervals of 6, 7, 7 ms. The median (7 ms → 142.857 Hz) is
+    # not the rate; the mean of 20/3 ms is (issue 14: real Pololu log, 142.857 vs 149.6 Hz).
+    t = np.r_[0, np.cumsum(np.tile([6, 7, 7], 300))] / 1e3  # 900 intervals, 6 s
+    s = describe_sampling(t)
+    assert s.nominal_rate_hz == pytest.approx(150.0, rel=1e-9)
+    assert s.verdict == "uniform"  # |dt - 20/3 ms| ≤ 0.67 ms < the 1 ms clock resolution
+    assert s.jitter_s == pytest.approx(2 / 3 * 1e-3, rel=1e-9)
+
+
+def test_gaps_counted_with_missing_samples():
+    t = np.r_[np.arange(10), np.arange(14, 20)] * 0.02
+    s = describe_sampling(t, line=np.arange(101, 117))
+    # 100 ms where 20 ms were due: samples 10-13 missing, before the 11th sample (line 111).
+    assert s.verdict == "gaps" and s.missing == 4
+    assert s.gaps == [{"line": 111, "t_s": 0.28, "dt_s": pytest.approx(0.1), "missing": 4}]
+    assert "1 gap(s), 4 sample(s) missing" in s.summary()
+
+
+def test_jitter_beyond_the_resolution():
+    rng = np.random.default_rng(1)
+    t = np.cumsum(rng.integers(8, 13, 500)) / 1e3  # 8-12 ms: ±2 ms around 10 ms
+    s = describe_sampling(t)
+    assert s.verdict == "jitter" and not s.uniform
+    assert 1e-3 < s.jitter_s <= 2.2e-3
+    # the threshold of a gap is GAP_FACTOR median intervals: 15 ms here, none reached
+    assert s.max_dt_s < GAP_FACTOR * 0.010
+
+
+def test_given_rate_must_agree_with_the_timestamps():
+    t = np.arange(100) * 0.01
+    assert describe_sampling(t, rate_hz=100).rate_source.startswith("given")
+    with pytest.raises(ValueError, match="contradicts the timestamps.*100 Hz"):
+        describe_sampling(t, rate_hz=50)
+
+
+def test_without_timestamps_the_rate_is_given_and_a_dropped_slot_is_a_gap():
+    slots = np.r_[0:5, 6:10]
+    s = describe_sampling(slots / 10.0, rate_hz=10, timestamped=False)
+    assert s.verdict == "gaps" and s.missing == 1 and not s.timestamped
+    with pytest.raises(ValueError, match="needs rate_hz"):
+        describe_sampling(slots / 10.0, timestamped=False)
+
+
+def test_bad_times():
+    with pytest.raises(ValueError, match="decrease at line 3"):
+        describe_sampling([0.0, 1.0, 0.5])
+    with pytest.raises(ValueError, match="no samples"):
+        describe_sampling([])
+    with pytest.raises(ValueError, match="positive"):
+        describe_sampling([0.0, 1.0], rate_hz=0)
