@@ -77,14 +77,14 @@ def _check_outputs(args, inputs, **outputs) -> dict:
         flag = "-o" if option == "output" else f"--{option}"
         if resolved in inputs:
             raise CliError(f"{path}: is an input of this command; refusing to overwrite it")
-        if path.suffix.lower() not in suffixes:
-            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
         if resolved in seen:
             raise CliError(f"{path}: given for both {seen[resolved]} and {flag}")
         seen[resolved] = flag
         parent = resolved.parent
         if path.is_dir():
             raise CliError(f"{path}: is a directory; give a file name")
+        if path.suffix.lower() not in suffixes:
+            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
         if not parent.is_dir():
             raise CliError(f"{path}: directory {parent} does not exist")
         if not os.access(parent, os.W_OK):

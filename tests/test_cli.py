@@ -129,3 +129,193 @@ def test_calibrate_six_positions(tmp_path):
         assert abs(s["estimate"] - model.scale_factor[i]) < 5 * s["std_error"] + 1e-4
     wrong = imulib("calibrate", *files[:5], "--format", "pololu", "--rate", 50)
     assert wrong.returncode == 1 and "six files" in wrong.stderr
+
+
+# --- issue 14: time is data, files are safe, plausibility ------------------------------------
+
+COLUMNS = "t_ms,ax_counts,ay_counts,az_counts"
+ACC_LSB = 0.061e-3 * STANDARD_GRAVITY_MPS2  # LSM303D at ±2 g (datasheet Table 3), m/s² per count
+
+
+def columns_log(path, times_ms, ax=1672):
+    path.write_text("".join(f"{t} {ax} 0 16393\n" for t in times_ms))
+    return path
+
+
+def one_line_error(proc):
+    """Exit 1 with one error line (notes such as the sampling verdict may precede it)."""
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert all(line.startswith("imulib: ") for line in lines), proc.stderr  # no traceback
+    errors = [line for line in lines if line.startswith("imulib: error: ")]
+    assert len(errors) == 1, proc.stderr
+    return errors[0]
+
+
+def test_kalman_integrates_over_a_gap(tmp_path):
+    # Issue 14 defect 1: 1672 counts = 1.0002 m/s² for 5 s, a 60 s gap, 5 s more. The velocity
+    # after 69.99 s is a·t = 70.0 m/s (it came out 10 with a constant 10 ms step).
+    log = columns_log(
+        tmp_path / "g.log", [i * 10 + (60000 if i >= 500 else 0) for i in range(1000)]
+    )
+    out = imulib("kalman", log, "--format", "columns", "--columns", COLUMNS, "--column",
+                 "ax_mps2", "--json", check=True)  # fmt: skip
+    summary = json.loads(out.stdout)
+    a = 1672 * ACC_LSB
+    assert summary["final_state"][1] == pytest.approx(a * 69.99, rel=1e-3)
+    assert summary["sampling"]["verdict"] == "gaps" and summary["steps"].startswith("time-varying")
+    assert summary["sampling"]["gaps"][0]["line"] == 501
+    assert "1 gap(s), 6000 sample(s) missing" in out.stderr  # reported without --json too
+
+
+def test_kalman_uses_each_interval_of_a_jittery_log(tmp_path):
+    # Issue 14 defect 1: intervals of 2-65 ms (median 10 ms, mean ~15 ms); v = a·T at the end.
+    rng = np.random.default_rng(5)
+    dt = rng.choice([2, 5, 10, 10, 10, 20, 65], size=600)
+    t = np.r_[0, np.cumsum(dt)]
+    log = columns_log(tmp_path / "j.log", t.tolist())
+    out = imulib("kalman", log, "--format", "columns", "--columns", COLUMNS, "--column",
+                 "ax_mps2", "--json", check=True)  # fmt: skip
+    summary = json.loads(out.stdout)
+    assert summary["sampling"]["verdict"] in ("jitter", "irregular")
+    assert summary["final_state"][1] == pytest.approx(1672 * ACC_LSB * t[-1] / 1e3, rel=1e-3)
+
+
+def test_allan_refuses_an_irregular_record_unless_asked(tmp_path):
+    log = columns_log(
+        tmp_path / "g.log", [i * 10 + (60000 if i >= 500 else 0) for i in range(1000)]
+    )
+    base = ("allan", log, "--format", "columns", "--columns", COLUMNS, "--column", "az_mps2")
+    err = one_line_error(imulib(*base))
+    assert "needs uniform sampling" in err and "6000 sample(s) missing" in err
+    seg = json.loads(imulib(*base, "--irregular", "longest-segment", "--json", check=True).stdout)
+    assert seg["n_samples"] == 500 and "longest segment" in seg["decision"]
+    res = json.loads(imulib(*base, "--irregular", "resample", "--json", check=True).stdout)
+    assert res["n_samples"] == 6999 + 1 and "interpolation" in res["decision"]
+
+
+def test_decode_keeps_microsecond_timestamps_after_days_of_uptime(tmp_path):
+    # Issue 14 defect 2: past 10⁶ s (11.6 days of millis()) t_s lost its milliseconds.
+    start = 4_000_000_000  # 46 days
+    log = columns_log(tmp_path / "up.log", [start + 10 * i for i in range(100)])
+    csv = tmp_path / "up.csv"
+    imulib("decode", log, "--format", "columns", "--columns", COLUMNS, "-o", csv, check=True)
+    t = np.loadtxt(csv, delimiter=",", skiprows=1, usecols=0)
+    assert np.unique(t).size == 100
+    np.testing.assert_array_equal(t, (start + 10 * np.arange(100)) / 1e3)
+    imulib("allan", csv, "--column", "az_mps2", "--json", check=True)
+
+
+def test_no_output_overwrites_an_input_or_an_existing_file(tmp_path):
+    # Issue 14 defect 6: `decode keep.log ... -o keep.log` destroyed the raw log.
+    keep = pololu_log(tmp_path / "keep.log", [(1, 2, 16384)] * 5)
+    before = keep.read_bytes()
+    err = one_line_error(imulib("decode", keep, "--format", "pololu", "--rate", 10, "--lenient",
+                                "-o", keep))  # fmt: skip
+    assert "is an input" in err and keep.read_bytes() == before
+    out = tmp_path / "o.csv"
+    imulib("decode", keep, "--format", "pololu", "--rate", 10, "-o", out, check=True)
+    out.write_text("precious")
+    err = one_line_error(imulib("decode", keep, "--format", "pololu", "--rate", 10, "-o", out))
+    assert "--force" in err and out.read_text() == "precious"
+    imulib("decode", keep, "--format", "pololu", "--rate", 10, "-o", out, "--force", check=True)
+    assert out.read_text().startswith("t_s,")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.log", "o.csv"]  # no temp files
+
+
+def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from imulib import cli
+
+    keep = pololu_log(tmp_path / "keep.log", [(1, 2, 16384)] * 5)
+    out = tmp_path / "o.csv"
+
+    def interrupted(self, path, **kwargs):
+        with open(path, "w") as fh:
+            fh.write("t_s,ax")  # half a file, then the run dies
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.log"]
+
+
+def test_clean_errors_instead_of_tracebacks(tmp_path):
+    # Issue 14 defect 7.
+    log = pololu_log(tmp_path / "x.log", [(0, 0, 16384)] * 5)
+    csv = tmp_path / "x.csv"
+    imulib("decode", log, "--format", "pololu", "--rate", 10, "-o", csv, check=True)
+    zero = imulib("kalman", csv, "--rate", 0, "--column", "az_mps2")
+    assert zero.returncode == 2 and "positive" in zero.stderr and "Traceback" not in zero.stderr
+    err = one_line_error(imulib("decode", log, "--format", "pololu", "--rate", 10, "-o",
+                                tmp_path / "missing" / "o.csv"))  # fmt: skip
+    assert "does not exist" in err and "missing" in err
+    err = one_line_error(imulib("decode", tmp_path, "--format", "pololu", "--rate", 10, "-o",
+                                tmp_path / "o.csv"))  # fmt: skip
+    assert "is a directory" in err and str(tmp_path) in err
+    err = one_line_error(imulib("decode", log, "--format", "pololu", "--rate", 10, "-o", tmp_path))
+    assert "is a directory" in err
+
+
+def test_columns_with_spaces_rate_with_timestamps_and_pdf(tmp_path):
+    # Issue 14 defect 8.
+    log = columns_log(tmp_path / "c.log", [10 * i for i in range(200)])
+    spaced = tmp_path / "spaced.csv"
+    imulib("decode", log, "--format", "columns", "--columns", "t_ms, ax_counts, ay_counts, "
+           "az_counts", "-o", spaced, check=True)  # fmt: skip
+    header = spaced.read_text().splitlines()[0]
+    assert header == "t_s,ax_mps2,ay_mps2,az_mps2"  # converted, not passed through as counts
+    wrong = imulib("decode", log, "--format", "columns", "--columns", COLUMNS, "--rate", 50,
+                   "-o", tmp_path / "w.csv")  # fmt: skip
+    assert "contradicts the timestamps" in one_line_error(wrong)
+    agree = imulib("decode", log, "--format", "columns", "--columns", COLUMNS, "--rate", 100,
+                   "-o", tmp_path / "a.csv", check=True)  # fmt: skip
+    assert "given, checked against the timestamps" in agree.stderr
+    pdf = tmp_path / "k.pdf"
+    imulib("kalman", spaced, "--column", "ax_mps2", "-o", pdf, check=True)
+    assert pdf.read_bytes().startswith(b"%PDF") and not (tmp_path / "k.png").exists()
+    bad = imulib("kalman", spaced, "--column", "ax_mps2", "-o", tmp_path / "k.jpg")
+    assert ".png, .pdf, .svg" in one_line_error(bad)
+
+
+def test_allan_warns_on_too_few_samples(tmp_path):
+    # Issue 14 defect 9: 3 samples gave one τ and five "noise terms" without a word.
+    csv = tmp_path / "three.csv"
+    csv.write_text("t_s,az_mps2\n0,9.8\n0.1,9.81\n0.2,9.79\n")
+    out = imulib("allan", csv, "--column", "az_mps2", "--json", check=True)
+    warnings = json.loads(out.stdout)["warnings"]
+    assert any("only 1 averaging time(s) from 3 samples" in w for w in warnings)
+    assert "warning: only 1 averaging time" in out.stderr
+
+
+def test_kalman_warns_when_p0_is_too_large_for_float64(tmp_path):
+    csv = tmp_path / "k.csv"
+    csv.write_text("t_s,ax_mps2\n" + "".join(f"{i / 10},{1.0}\n" for i in range(50)))
+    out = imulib("kalman", csv, "--column", "ax_mps2", "--p0", 1e300, "--json")
+    if out.returncode == 0:
+        assert any("--p0 1e+300" in w for w in json.loads(out.stdout)["warnings"])
+    else:
+        assert "overflowed" in one_line_error(out)
+
+
+def test_calibrate_refuses_positions_that_are_not_six_orientations(tmp_path):
+    # Issue 14 defect 9: the same file six times, or +x and -x swapped, gave S = -1 and exit 0.
+    g = STANDARD_GRAVITY_MPS2
+    ups = {"+x": (0, 1), "-x": (0, -1), "+y": (1, 1), "-y": (1, -1), "+z": (2, 1), "-z": (2, -1)}
+    files = {}
+    for name, (axis, sign) in ups.items():
+        counts = [0, 0, 0]
+        counts[axis] = round(sign * g / ACC_LSB)
+        files[name] = pololu_log(tmp_path / f"{name}.log", [tuple(counts)] * 20)
+    opts = ("--format", "pololu", "--rate", 50)
+    same = imulib("calibrate", *[files["+z"]] * 6, *opts)
+    err = one_line_error(same)
+    assert "not the six orientations" in err and "condition number" in err
+    order = [files[p] for p in ("-x", "+x", "+y", "-y", "+z", "-z")]
+    assert "+x (" in one_line_error(imulib("calibrate", *order, *opts))
+    good = imulib("calibrate", *[files[p] for p in ups], *opts, "--json", check=True)
+    assert json.loads(good.stdout)["condition_number"] == pytest.approx(
+        np.sqrt(2) * g / np.sqrt(6), rel=2e-3
+    )
