@@ -324,7 +324,7 @@ class _Scan:
             if f.kind == "skip":
                 continue
             if f.kind == "label":
-                if col.dtype != object or not (col == f.name).all():
+                if not pd.api.types.is_string_dtype(col.dtype) or not (col == f.name).all():
                     return False
             elif f.kind == "int16":
                 if col.dtype.kind != "i" or col.min() < INT16_MIN or col.max() > INT16_MAX:

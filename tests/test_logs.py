@@ -362,6 +362,28 @@ def test_chunked_reading_agrees_across_chunk_boundaries(tmp_path, monkeypatch):
     np.testing.assert_allclose(df["t_s"], (df.attrs["line"] - 1) / 10)
 
 
+@pytest.mark.parametrize(
+    ("fmt", "line", "options"),
+    [
+        ("pololu", GOOD, {"rate_hz": 10}),
+        ("pololu-ahrs", "!ANG:0.10,0.20,0.30,AN:10,-20,30,1024,0,-1024,0.50,-0.25,0.75\n",
+         {"rate_hz": 50}),
+        ("columns", "10 1 2 3\n", {"columns": ["t_s", *COLS[1:]]}),
+    ],
+)  # fmt: skip
+def test_clean_chunks_take_the_fast_path(tmp_path, monkeypatch, fmt, line, options):
+    # The bench's 2-million-line log must not fall back to the line parser.
+    from imulib import logs
+
+    def no_slow_path(self, chunk, first):
+        raise AssertionError(f"line parser used for lines {first}-{first + len(chunk) - 1}")
+
+    monkeypatch.setattr(logs._Scan, "_slow", no_slow_path)
+    text = line * 3 if fmt != "columns" else "".join(f"{i} 1 2 3\n" for i in range(3))
+    df = read_log(write(tmp_path, text), fmt, **options)
+    assert len(df) == 3
+
+
 def test_directory_is_not_a_log(tmp_path):
     with pytest.raises(IsADirectoryError, match="is a directory"):
         read_log(tmp_path, "pololu", rate_hz=1)
