@@ -111,10 +111,36 @@ def _atomic(path: Path):
         raise
 
 
+_CSV_ROWS = 20_000  # rows formatted at a time by _write_table (a few MB of text)
+
+
 def _write_csv(frame: pd.DataFrame, path: Path, **kwargs) -> None:
-    # Floats as their shortest exact repr: every value reads back bit for bit (no %.9g).
+    """Write ``frame`` atomically; floats as their shortest exact repr (they read back bit for
+    bit: no %.9g, which made 100 timestamps after 11.6 days of uptime 11)."""
     with _atomic(path) as tmp:
-        frame.to_csv(tmp, **kwargs)
+        if kwargs == {"index": False} and all(d == np.float64 for d in frame.dtypes):
+            _write_table(frame, tmp)
+        else:
+            frame.to_csv(tmp, **kwargs)
+
+
+def _write_table(frame: pd.DataFrame, path: Path) -> None:
+    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same text as
+    ``to_csv(index=False)`` (repr of each float, "" for NaN), 3-4 times faster for long logs."""
+    columns = [frame[c].to_numpy() for c in frame.columns]
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(map(str, frame.columns)) + "\n")
+        for start in range(0, len(frame), _CSV_ROWS):
+            text = [_reprs(col[start : start + _CSV_ROWS]) for col in columns]
+            fh.write("\n".join(map(",".join, zip(*text, strict=True))))
+            fh.write("\n")
+
+
+def _reprs(values: np.ndarray) -> list:
+    text = list(map(repr, values.tolist()))
+    for i in np.flatnonzero(np.isnan(values)):
+        text[i] = ""
+    return text
 
 
 # --- input ---------------------------------------------------------------------------------
@@ -389,9 +415,9 @@ def _cmd_allan(args):
                          csv=(args.csv, (".csv",)))  # fmt: skip
     df = _read_input(args.file, args, progress_label="allan")
     sampling = _report_input(df, args)
-    x = _column(df, args.column, args.file)
-    x, rate, decision = _uniform_record(_times(df, sampling), x, sampling, args.irregular,
-                                        args.file)  # fmt: skip
+    x, t = _column(df, args.column, args.file), _times(df, sampling)
+    del df  # memory: only the analysed column and its times stay
+    x, rate, decision = _uniform_record(t, x, sampling, args.irregular, args.file)
     if not args.quiet:
         print(f"imulib: {decision}", file=sys.stderr)
     taus = _parse_taus(args.taus)

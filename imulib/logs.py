@@ -33,7 +33,6 @@ from .sensors import (
     RAD_PER_DEG,
     STANDARD_GRAVITY_MPS2,
     TESLA_PER_GAUSS,
-    counts_to_si,
     sensor,
 )
 
@@ -246,7 +245,7 @@ class _Bad(Exception):
 # --- reading, one chunk of lines at a time -----------------------------------------------------
 
 #: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
-CHUNK_BYTES = 1 << 22
+CHUNK_BYTES = 1 << 21
 
 # An unterminated last line is compared with this many lines before it (the cut check).
 _CUT_REFERENCE_LINES = 200
@@ -336,7 +335,9 @@ class _Scan:
                     return False
                 values.append(np.fromiter(map(float, text), np.float64, len(text)))
         n = len(chunk)
-        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
+        index = np.int32 if self.slot + n < 2**31 and first + n < 2**31 else np.int64  # memory
+        lines, slots = np.arange(first, first + n, dtype=index), np.arange(self.slot, self.slot + n)
+        self._append(values, lines, slots.astype(index))
         self.slot += n
         return True
 
@@ -434,7 +435,9 @@ class _Scan:
         """(line numbers, slots, one array per value field)."""
 
         def cat(parts, dtype):
-            return np.concatenate(parts) if parts else np.zeros(0, dtype)
+            out = np.concatenate(parts) if parts else np.zeros(0, dtype)
+            parts.clear()  # the chunks are not needed twice
+            return out
 
         columns = [cat(c, np.float64) for c in self.columns]
         return cat(self.lines, np.int64), cat(self.slots, np.int64), columns
@@ -570,14 +573,17 @@ def read_log(
         raise ValueError(f"{path}: no data lines in format {format!r}")
 
     data, time_field, t_raw = {}, None, None
-    for f, col in zip(scan.value_fields, arrays, strict=True):
+    for f in scan.value_fields:
+        col = arrays.pop(0)  # memory: each raw column is freed once converted
         if f.kind == "time":
             time_field, t_raw = f, col
         elif f.role is not None:
             spec, fs = sensors[f.role]
             if format == "pololu-ahrs" and f.role == "accel":
                 col = col * 2**ahrs_accel_shift
-            data[f.out] = counts_to_si(col, spec, fs)
+            si = col.astype(np.float64)
+            si *= spec.sensitivity_si(fs)  # = counts_to_si(col, spec, fs), without a temporary
+            data[f.out] = si
         else:
             data[f.out] = col * f.to_si if f.to_si != 1.0 else col
 
@@ -604,6 +610,7 @@ def read_log(
                 "rate_hz= (e.g. 10 for the Pololu Serial examples' 100 ms delay)"
             )
         t_s, resolution, wraps, breaks = slots / rate_hz, 0.0, [], []
+    del slots
     try:
         sampling = describe_sampling(
             t_s, rate_hz=rate_hz, line=line_numbers, wraps=wraps, breaks=breaks,
@@ -612,7 +619,7 @@ def read_log(
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from None
 
-    df = pd.DataFrame({"t_s": t_s, **data})
+    df = pd.DataFrame({"t_s": t_s, **data}, copy=False)  # no second copy of a large log
     df.attrs.update(
         path=path,
         format=format,

@@ -209,28 +209,29 @@ def describe_sampling(
         resolution_s = _resolution(t) if timestamped else 0.0
 
     # Gaps against the given interval, else against the median (robust to the gaps themselves).
-    detect = 1.0 / rate_hz if rate_hz is not None else float(np.median(dt))
+    # (The median of at most ~100,000 evenly spread intervals: no copy of a long record's.)
+    detect = (
+        1.0 / rate_hz if rate_hz is not None else float(np.median(dt[:: dt.size // 100_000 + 1]))
+    )
     if detect <= 0:  # faster than the clock: most intervals are 0 ticks
         detect = duration / (n - 1)
     is_gap = dt > GAP_FACTOR * max(detect, resolution_s)
-    regular = dt[~is_gap]
-    measured = float(regular.mean()) if regular.size else detect
+    regular = ~is_gap  # (masks, not copies: a long record's intervals are held once)
+    n_regular = int(regular.sum())
+    measured = float(dt.sum(where=regular) / n_regular) if n_regular else detect
     if rate_hz is not None:
         nominal = 1.0 / rate_hz
         source = "given" if not timestamped else "given, checked against the timestamps"
     else:
         nominal, source = measured, "timestamps"
     tol = max(resolution_s, JITTER_RTOL * nominal)
-    if timestamped and rate_hz is not None and regular.size and abs(measured - nominal) > tol:
+    if timestamped and rate_hz is not None and n_regular and abs(measured - nominal) > tol:
         raise ValueError(
             f"the nominal rate {rate_hz:g} Hz (rate_hz, --rate) contradicts the timestamps: "
             "their mean interval (gaps "
             f"excluded) is {measured * 1e3:.6g} ms, i.e. {1 / measured:.6g} Hz; the timestamps "
             "are the data, so leave rate_hz out (or fix it)"
         )
-    dev = np.abs(regular - nominal) if regular.size else np.zeros(1)
-    dev[dev <= 8 * np.finfo(float).eps * np.abs(t).max()] = 0.0  # float rounding of t, not jitter
-    jitter, jitter_rms = float(dev.max()), float(np.sqrt(np.mean(dev**2)))
     gap_at = np.flatnonzero(is_gap)
     gaps = [
         {
@@ -241,6 +242,15 @@ def describe_sampling(
         }
         for i in gap_at
     ]
+    min_dt, max_dt = (float(dt.min()), float(dt.max())) if dt.size else (nominal, nominal)
+    dev = np.abs(np.subtract(dt, nominal, out=dt), out=dt)  # dt's own buffer: one copy at most
+    dev[dev <= 8 * np.finfo(float).eps * np.abs(t).max()] = 0.0  # float rounding of t, not jitter
+    if n_regular:
+        jitter = float(dev.max(where=regular, initial=0.0))
+        jitter_rms = float(np.sqrt(np.square(dev, out=dev).sum(where=regular) / n_regular))
+    else:
+        jitter = jitter_rms = 0.0
+    del dev, dt
     jittery = timestamped and jitter > tol
     verdict = {
         (False, False): "uniform",
@@ -258,8 +268,8 @@ def describe_sampling(
         resolution_s=float(resolution_s),
         jitter_s=jitter if timestamped else 0.0,
         jitter_rms_s=jitter_rms if timestamped else 0.0,
-        min_dt_s=float(dt.min()) if dt.size else nominal,
-        max_dt_s=float(dt.max()) if dt.size else nominal,
+        min_dt_s=min_dt,
+        max_dt_s=max_dt,
         duration_s=duration,
         gaps=gaps,
         wraps=[int(w) for w in wraps],
