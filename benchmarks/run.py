@@ -12,6 +12,12 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   RSS is the reported memory; reference: the in-memory :func:`imulib.allan.adev` of the same
   record as float64 (allantools would need several copies of 2 GB).
 
+* ``decode-pololu-2M`` / ``allan-pololu-2M``: ``imulib decode`` and ``imulib allan`` on a
+  2,000,000-line Pololu ``Serial`` log (102 MB, generated once into ``benchmarks/``, not
+  committed), each in a child process whose peak RSS is the reported memory (issue 14: bounded
+  memory, at most 3x the file); reference: pandas ``read_csv`` + ``to_csv`` of the same text,
+  which checks nothing (labels, field counts, int16 range, line numbers) and converts nothing.
+
 Prints a table (ratio = reference_seconds / seconds: > 1 means imulib is faster) and writes
 ``benchmarks/results.json``: a list of objects with ``name, n, seconds, reference_seconds,
 ratio, max_rel_diff, peak_mb``. ``max_rel_diff`` is the largest difference from the reference
@@ -35,6 +41,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 MONTH_SAMPLES = 100 * 86400 * 30
 MONTH_FILE = HERE / "month-int16.npy"
+POLOLU_LINES = 2_000_000
+POLOLU_FILE = HERE / "pololu-2M.log"
 ACC_LSB = 0.061e-3 * 9.80665  # LSM303D at ±2 g, m/s² per count
 
 
@@ -217,6 +225,79 @@ def month_case():
     return [result]
 
 
+def make_pololu_file():
+    """The 2-million-line log of the lsm303-arduino Serial example at rest (z up), once."""
+    if POLOLU_FILE.exists() and POLOLU_FILE.stat().st_size == 51 * POLOLU_LINES:
+        return
+    rng = np.random.default_rng(2017)
+    mean = np.array([0, 0, 16393, 2000, -1500, 3000])
+    tmp = POLOLU_FILE.with_suffix(".tmp")
+    with open(tmp, "w") as fh:
+        for _ in range(POLOLU_LINES // 200_000):
+            counts = np.rint(mean + rng.normal(0.0, 17.0, (200_000, 6))).astype(int)
+            np.savetxt(fh, counts, fmt="A: %6d %6d %6d    M: %6d %6d %6d")
+    tmp.replace(POLOLU_FILE)
+
+
+def cli_child(argv):
+    """Run ``imulib ARGV`` in this (child) process; report its time and own peak memory."""
+    import contextlib
+    import io
+
+    from imulib import cli
+
+    out = io.StringIO()
+    t0 = time.perf_counter()
+    with contextlib.redirect_stdout(out):
+        status = cli.main(argv)
+    json.dump({"seconds": time.perf_counter() - t0, "peak_mb": peak_mb(), "status": status,
+               "stdout": out.getvalue()}, sys.stdout)  # fmt: skip
+
+
+def pandas_child(out_csv):
+    """The reference: pandas parses the same text (no checks) and writes it back."""
+    import pandas as pd
+
+    t0 = time.perf_counter()
+    frame = pd.read_csv(POLOLU_FILE, sep=r"\s+", header=None, usecols=[1, 2, 3, 5, 6, 7])
+    frame.to_csv(out_csv, index=False)
+    json.dump({"seconds": time.perf_counter() - t0, "peak_mb": peak_mb()}, sys.stdout)
+
+
+def pololu_cases():
+    make_pololu_file()
+    out_csv, ref_csv = HERE / "pololu-2M.csv", HERE / "pololu-2M-reference.csv"
+
+    def child(*args):
+        proc = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
+                              check=True)  # fmt: skip
+        return json.loads(proc.stdout)
+
+    log = ["--format", "pololu", "--rate", "100", "-q"]
+    decode = child("--cli-child", "decode", str(POLOLU_FILE), *log, "-o", str(out_csv), "--force")
+    allan_run = child("--cli-child", "allan", str(POLOLU_FILE), *log, "--column", "az_mps2",
+                      "--json")  # fmt: skip
+    reference = child("--pandas-child", str(ref_csv))
+    # The decoded z axis is the counts times the LSB, exactly as the reference's counts say.
+    import pandas as pd
+
+    az = pd.read_csv(out_csv, usecols=["az_mps2"])["az_mps2"].to_numpy()
+    counts = pd.read_csv(ref_csv, usecols=["3"])["3"].to_numpy()
+    diff = float(np.max(np.abs(az / (counts * ACC_LSB) - 1)))
+    out_csv.unlink()
+    ref_csv.unlink()
+    file_mb = POLOLU_FILE.stat().st_size / 1e6
+    ref = f"pandas read_csv + to_csv, unchecked (peak {reference['peak_mb']:.0f} MB)"
+    rows = []
+    for name, run in (("decode-pololu-2M", decode), ("allan-pololu-2M", allan_run)):
+        assert run["status"] == 0, run
+        r = row(name, POLOLU_LINES, run["seconds"], reference["seconds"], diff, ref,
+                file_mb=file_mb)  # fmt: skip
+        r["peak_mb"] = run["peak_mb"]  # the child's own peak
+        rows.append(r)
+    return rows
+
+
 def markdown_table(results) -> str:
     lines = [
         "| case | n | imulib [s] | reference [s] | ratio | max rel diff | peak MB | reference |",
@@ -250,7 +331,33 @@ def main(argv=None):
         help="only re-render the README table from benchmarks/results.json",
     )
     parser.add_argument("--month-child", choices=("stream", "memory"), help=argparse.SUPPRESS)
+    parser.add_argument("--cli-child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
+    parser.add_argument("--pandas-child", help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--only-logs",
+        action="store_true",
+        help="only the 2-million-line log cases (merged into results.json)",
+    )
     args = parser.parse_args(argv)
+    if args.cli_child:
+        cli_child(args.cli_child)
+        return 0
+    if args.pandas_child:
+        pandas_child(args.pandas_child)
+        return 0
+    if args.only_logs:
+        old = json.loads((HERE / "results.json").read_text())
+        new = pololu_cases()
+        names = {r["name"] for r in new}
+        results = [r for r in old if r["name"] not in names] + new
+        (HERE / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+        for r in new:
+            print(f"{r['name']}: {r['seconds']:.2f} s, peak {r['peak_mb']:.0f} MB "
+                  f"({r['peak_mb'] / r['file_mb']:.2f} x the {r['file_mb']:.0f} MB file); "
+                  f"reference {r['reference_seconds']:.2f} s")  # fmt: skip
+        if args.readme:
+            write_readme(results)
+        return 0
     if args.month_child:
         month_child(args.month_child)
         return 0
@@ -259,6 +366,7 @@ def main(argv=None):
         return 0
     rng = np.random.default_rng(0)
     results = kalman_cases((50_000, 882_472), rng) + allan_cases((50_000, 882_472), rng)
+    results += pololu_cases()
     if not args.quick:
         results += month_case()
     machine = f"{platform.machine()}, {platform.python_version()}, numpy {np.__version__}"

@@ -34,6 +34,7 @@ import pandas as pd
 
 from . import standin
 from .logs import read_log
+from .sampling import describe_sampling
 
 __all__ = ["DATA_DIR", "MANIFEST", "Dataset", "DATASETS", "DataError", "path", "load", "verify"]
 
@@ -286,7 +287,10 @@ def _read_skdivemove(file: Path) -> pd.DataFrame:
     df = pd.DataFrame(data)
     if df.isna().to_numpy().any():
         raise DataError(f"{file}: missing values in the record")
-    df.attrs.update(path=str(file), format="netcdf-skdivemove", rate_hz=rate, skipped=[], gaps=[])
+    # t = i / rate: uniform by construction (the file's regular index), as read_log records it
+    sampling = describe_sampling(data["t_s"], rate_hz=rate, timestamped=False)
+    df.attrs.update(path=str(file), format="netcdf-skdivemove", rate_hz=rate, skipped=[], gaps=[],
+                    wraps=[], sampling=sampling)  # fmt: skip
     return df
 
 
