@@ -415,8 +415,9 @@ def _cmd_allan(args):
                          csv=(args.csv, (".csv",)))  # fmt: skip
     df = _read_input(args.file, args, progress_label="allan")
     sampling = _report_input(df, args)
-    x, t = _column(df, args.column, args.file), _times(df, sampling)
-    del df  # memory: only the analysed column and its times stay
+    x = _column(df, args.column, args.file)
+    t = None if sampling.uniform else _times(df, sampling)
+    del df  # memory: only the analysed column (and the times of an irregular record) stay
     x, rate, decision = _uniform_record(t, x, sampling, args.irregular, args.file)
     if not args.quiet:
         print(f"imulib: {decision}", file=sys.stderr)
