@@ -184,9 +184,9 @@ def describe_sampling(
     Examples
     --------
     >>> import numpy as np
-    >>> t = np.cumsum(np.tile([0.006, 0.007, 0.007], 100))  # 150 Hz stamped by millis()
+    >>> t = np.r_[0, np.cumsum(np.tile([6, 7, 7], 100))] / 1e3  # 150 Hz stamped by millis()
     >>> s = describe_sampling(t)
-    >>> s.verdict, round(s.nominal_rate_hz, 1), s.resolution_s
+    >>> s.verdict, s.nominal_rate_hz, s.resolution_s
     ('uniform', 150.0, 0.001)
     """
     t = np.asarray(t_s, dtype=np.float64)
