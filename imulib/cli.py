@@ -103,6 +103,9 @@ def _atomic(path: Path):
     """
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # the permissions of a plain open(path, "w"), not mkstemp's
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -126,7 +129,8 @@ def _write_csv(frame: pd.DataFrame, path: Path, **kwargs) -> None:
 
 def _write_table(frame: pd.DataFrame, path: Path) -> None:
     """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same text as
-    ``to_csv(index=False)`` (repr of each float, "" for NaN), 3-4 times faster for long logs."""
+    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory, and faster
+    (25 s against 33 s for the bench's 2 million rows of 7 columns)."""
     columns = [frame[c].to_numpy() for c in frame.columns]
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(map(str, frame.columns)) + "\n")
