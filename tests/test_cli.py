@@ -1,6 +1,7 @@
 """The imulib command driven as a subprocess, on fixture logs (good and corrupt)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -220,23 +221,24 @@ def test_no_output_overwrites_an_input_or_an_existing_file(tmp_path):
     assert "--force" in err and out.read_text() == "precious"
     imulib("decode", keep, "--format", "pololu", "--rate", 10, "-o", out, "--force", check=True)
     assert out.read_text().startswith("t_s,")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as open(path, "w") would make it
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.log", "o.csv"]  # no temp files
 
 
 def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
-    import pandas as pd
-
     from imulib import cli
 
     keep = pololu_log(tmp_path / "keep.log", [(1, 2, 16384)] * 5)
     out = tmp_path / "o.csv"
 
-    def interrupted(self, path, **kwargs):
+    def interrupted(frame, path):
         with open(path, "w") as fh:
             fh.write("t_s,ax")  # half a file, then the run dies
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pd.DataFrame, "to_csv", interrupted)
+    monkeypatch.setattr(cli, "_write_table", interrupted)
     with pytest.raises(KeyboardInterrupt):
         cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.log"]
