@@ -9,9 +9,15 @@ columns named quantity + axis + unit (``ax_mps2``, ``gx_rads``, ``mx_T``).
 Bad input is never skipped or changed silently. In strict mode (the default) the
 first bad line raises :class:`LogFormatError` naming the file, the 1-based line and
 the field. In lenient mode (``strict=False``) bad lines are skipped and listed in
-``df.attrs["skipped"]``. Timing irregularities that are not errors (dropped samples,
-a ``millis()`` wrap-around) are always reported in ``df.attrs["gaps"]`` and
-``df.attrs["wraps"]``.
+``df.attrs["skipped"]``; a skipped line of a format without timestamps keeps its sample
+slot, so nothing after it shifts. Timing irregularities that are not errors (gaps, jitter,
+``millis()``/``micros()`` wraps) are always reported: :func:`imulib.sampling.describe_sampling`
+describes the record in ``df.attrs["sampling"]``, and ``df.attrs["rate_hz"]`` is its nominal rate.
+
+The file is read in chunks of :data:`CHUNK_BYTES`: a chunk of plain data lines is parsed by
+pandas' C reader, anything else line by line, with the same rules either way (ASCII digits,
+integers in count fields, a comment only on a line of its own), so memory is the output arrays
+plus a constant.
 """
 
 from __future__ import annotations
