@@ -295,11 +295,15 @@ def test_allan_warns_on_too_few_samples(tmp_path):
 def test_kalman_warns_when_p0_is_too_large_for_float64(tmp_path):
     csv = tmp_path / "k.csv"
     csv.write_text("t_s,ax_mps2\n" + "".join(f"{i / 10},{1.0}\n" for i in range(50)))
-    out = imulib("kalman", csv, "--column", "ax_mps2", "--p0", 1e300, "--json")
-    if out.returncode == 0:
-        assert any("--p0 1e+300" in w for w in json.loads(out.stdout)["warnings"])
-    else:
-        assert "overflowed" in one_line_error(out)
+    # Issue 14 defect 9: P0 or q = 1e300 gave a silent result. float64 has ~16 digits, so
+    # anything over 1e12 × r is flagged (with the ratio).
+    out = imulib("kalman", csv, "--column", "ax_mps2", "--p0", 1e300, "--json", check=True)
+    (warning,) = json.loads(out.stdout)["warnings"]
+    assert "--p0 1e+300 is 1e+302 × the measurement variance" in warning
+    out = imulib("kalman", csv, "--column", "ax_mps2", "--q", 1e300, "--json", check=True)
+    assert "--q 1e+300" in json.loads(out.stdout)["warnings"][0]
+    out = imulib("kalman", csv, "--column", "ax_mps2", "--json", check=True)
+    assert json.loads(out.stdout)["warnings"] == []  # the defaults are plausible
 
 
 def test_calibrate_refuses_positions_that_are_not_six_orientations(tmp_path):
