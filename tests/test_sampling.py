@@ -65,3 +65,17 @@ def test_bad_times():
         describe_sampling([])
     with pytest.raises(ValueError, match="positive"):
         describe_sampling([0.0, 1.0], rate_hz=0)
+
+
+def test_real_minimu9_log_rate_is_its_mean_not_its_median():
+    # Issue 14 defect 1: the real Pololu MinIMU-9 v5 recording (chapter 1) was analysed at
+    # 1/median(dt) = 142.857 Hz (7 ms); its 3653 samples span 24.4 s, a mean of 149.6 Hz.
+    from imulib import datasets
+
+    df = datasets.load("minimu9v5-rotation")
+    s = df.attrs["sampling"]
+    t = df["t_s"].to_numpy()
+    assert 1 / np.median(np.diff(t)) == pytest.approx(142.857, rel=1e-5)
+    assert s.nominal_rate_hz == pytest.approx(s.mean_rate_hz, rel=1e-3)
+    assert s.nominal_rate_hz == pytest.approx(149.6, abs=0.05) == df.attrs["rate_hz"]
+    assert s.verdict == "jitter" and s.jitter_s > s.resolution_s  # 3.7 ms against a 1 ms clock
