@@ -678,17 +678,28 @@ class _Timestamps:
         return step > 0 or (step == 0 and self.repeats_ok)
 
     def check(self):
-        t = self.t
+        t, n = self.t, self.t.size
         step = np.diff(t)
-        if (step > 0).all() or (self.repeats_ok and (step >= 0).all()):
+        plain = (step > 0) | ((step == 0) & self.repeats_ok)
+        if plain.all():
             self.t_s = t / self.per_second
             return self
+        plain &= step <= self.limit  # an ordinary step: ahead, and not a gap (or a spike)
+        look = np.flatnonzero(~plain) + 1  # the samples whose step needs a closer look
         out = t.copy()
         offset, last = 0.0, t[0]  # offset: added by the wraps and breaks so far
-        for i in range(1, t.size):
+        i, kept = 1, True  # kept: sample i - 1 was accepted (last = t[i - 1] + offset)
+        while i < n:
+            if kept and plain[i - 1]:  # a run of ordinary steps, accepted as they are
+                k = np.searchsorted(look, i)
+                j = int(look[k]) if k < look.size else n
+                out[i:j] = t[i:j] + offset
+                last, i = out[j - 1], j
+                continue
             v = t[i] + offset
             d = v - last
-            nxt = t[i + 1] + offset if i + 1 < t.size else None
+            nxt = t[i + 1] + offset if i + 1 < n else None
+            kept = True
             if self._ahead(d):
                 # A forward spike: the next line returns to the sequence before this one.
                 if (
@@ -698,14 +709,13 @@ class _Timestamps:
                     and self._ahead(nxt - last)
                     and (nxt - last <= 2 * self.limit)
                 ):
-                    self._out_of_sequence(i, f"timestamp {_num(t[i])} jumps ahead by "
-                                             f"{d / self.per_second:.6g} s and the next line "
-                                             f"comes back to {_num(t[i + 1])}: out of "
-                                             "sequence")  # fmt: skip
+                    kept = self._out_of_sequence(i, f"timestamp {_num(t[i])} jumps ahead by "
+                                                    f"{d / self.per_second:.6g} s and the next "
+                                                    f"line comes back to {_num(t[i + 1])}: out "
+                                                    "of sequence")  # fmt: skip
                 else:
                     out[i] = last = v
-                continue
-            if (
+            elif (
                 self.width is not None
                 and d + self.width <= self.limit
                 and (self._ahead(d + self.width))
@@ -713,30 +723,34 @@ class _Timestamps:
                 offset += self.width
                 out[i] = last = v + self.width
                 self.wraps.append(int(self.lines[i]))
-                continue
-            what = "repeated" if d == 0 else "decreasing"
-            reason = f"{what} timestamp {_num(t[i])} after {_num(last - offset)}"
-            if self.width is not None and d < 0:
-                reason += " (not a counter wrap, which drops by about 2^32)"
-            if nxt is not None and self._ahead(nxt - last):
-                self._out_of_sequence(i, reason)
-                continue
-            # The clock carries on from the new value (a reset?): a break of unknown length.
-            placed = last + self.nominal
-            offset += placed - v
-            out[i] = last = placed
-            self.breaks.append({
-                "line": int(self.lines[i]), "t_s": float(placed / self.per_second),
-                "reason": f"{reason}, and the clock carries on from there (reset?): a time "
-                          "break of unknown length; the next segment is placed one nominal "
-                          "interval later",
-            })  # fmt: skip
+            else:
+                what = "repeated" if d == 0 else "decreasing"
+                reason = f"{what} timestamp {_num(t[i])} after {_num(last - offset)}"
+                if self.width is not None and d < 0:
+                    reason += " (not a counter wrap, which drops by about 2^32)"
+                if nxt is not None and self._ahead(nxt - last):
+                    kept = self._out_of_sequence(i, reason)
+                else:
+                    # The clock carries on from the new value (a reset?): a break of unknown
+                    # length.
+                    placed = last + self.nominal
+                    offset += placed - v
+                    out[i] = last = placed
+                    self.breaks.append({
+                        "line": int(self.lines[i]), "t_s": float(placed / self.per_second),
+                        "reason": f"{reason}, and the clock carries on from there (reset?): a "
+                                  "time break of unknown length; the next segment is placed "
+                                  "one nominal interval later",
+                    })  # fmt: skip
+            i += 1
         self.t_s = out / self.per_second
         return self
 
     def _out_of_sequence(self, i, reason):
+        """Drop sample i (reported); returns False: it is not kept."""
         self.keep[i] = False
         self.bad.append((int(self.lines[i]), reason))
+        return False
 
 
 def _num(x):
