@@ -637,17 +637,15 @@ def _check_orientations(means: dict, files: dict, g: float) -> float:
     return cond
 
 
-POSITIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
-
-
 def _cmd_calibrate(args):
     from . import calibration
 
     if len(args.files) != 6:
-        raise CliError("calibrate needs six files, in the order +x -x +y -y +z -z (axis up)")
+        order = " ".join(calibration.SIX_POSITIONS)
+        raise CliError(f"calibrate needs six files, in the order {order} (axis up)")
     out = _check_outputs(args, args.files, csv=(args.csv, (".csv",)))
     measured, samplings, files = {}, {}, {}
-    for position, file in zip(POSITIONS, args.files, strict=True):
+    for position, file in zip(calibration.SIX_POSITIONS, args.files, strict=True):
         df = _read_input(file, args)
         samplings[position] = _report_input(df, args, name=f"{position} {file}")
         cols = [f"a{a}_mps2" for a in "xyz"]

@@ -33,14 +33,8 @@ import numpy as np
 import pandas as pd
 
 from .sampling import GAP_FACTOR, describe_sampling
-from .sensors import (
-    INT16_MAX,
-    INT16_MIN,
-    RAD_PER_DEG,
-    STANDARD_GRAVITY_MPS2,
-    TESLA_PER_GAUSS,
-    sensor,
-)
+from .sensors import INT16_MAX, INT16_MIN, sensor
+from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
 
 __all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS", "MICROS_WRAP_US"]
 

@@ -303,13 +303,13 @@ def _filter(
     P = P0
     h = N  # first step of the constant-gain tail (N: none)
     for k in range(N):
-        if steps is not None:  # this step's own interval
+        if steps is not None:  # this step's own interval (irregular sampling)
             F, Q = steps[0][steps[2][k]], steps[1][steps[2][k]]
             FT = F.T
-        # Predict.
+        # Predict (thesis eqs. 4.8-4.9): x⁻ = F x, P⁻ = F P Fᵀ + Q. The rows of x are runs.
         P_prior = F @ P @ FT + Q
         x_prior = x @ FT
-        # Update.
+        # Update (eqs. 4.10-4.13): S, K, and P in Joseph form; then x = x⁻ + K (z − H x⁻).
         if complete is None or complete[k]:
             P, K, S, S_inv = update_covariance(P_prior, H, R, I)
             nu = zT[:, :, k] - x_prior @ HT
@@ -379,7 +379,7 @@ def run(
     z : ndarray, shape (N, m) or (N,)
         Measurements in SI units of the measured quantities (m, m/s or m/s²), one row per step;
         a 1-D array is allowed when the model measures a single component. NaN marks a missing
-        component (see the module docstring).
+        component (see :mod:`imulib.kalman`).
     x0 : ndarray, shape (n,)
         Initial state estimate (before the first prediction).
     P0 : ndarray, shape (n, n)
