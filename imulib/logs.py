@@ -247,6 +247,9 @@ class _Bad(Exception):
 #: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
 CHUNK_BYTES = 1 << 21
 
+# A chunk that the fast path refuses is split until it has this many lines, then parsed by line.
+_SLOW_LINES = 1000
+
 # An unterminated last line is compared with this many lines before it (the cut check).
 _CUT_REFERENCE_LINES = 200
 
@@ -279,14 +282,26 @@ class _Scan:
                 last_line = None
                 if chunk and not chunk[-1].endswith(b"\n"):
                     last_line = chunk.pop()
-                if chunk and not self._fast(chunk, first):
-                    self._slow(chunk, first)
+                if chunk:
+                    self._parse(chunk, first)
                 if last_line is not None:
                     self._last_line(last_line, first + len(chunk), recent + chunk)
                 recent = (recent + chunk)[-_CUT_REFERENCE_LINES:]
                 if self.progress is not None:
                     self.progress(fh.tell() / size)
         return self
+
+    def _parse(self, chunk, first):
+        """Fast path if it can; else eighths of the chunk again, the line parser at the end
+        (a log with a few bad lines is still parsed mostly by the fast path)."""
+        if self._fast(chunk, first):
+            return
+        if len(chunk) <= _SLOW_LINES:
+            self._slow(chunk, first)
+            return
+        step = -(-len(chunk) // 8)
+        for k in range(0, len(chunk), step):
+            self._parse(chunk[k : k + step], first + k)
 
     def _fast(self, chunk, first):
         """Parse a chunk of plain data lines with pandas' C reader; False if anything is odd.

@@ -393,3 +393,22 @@ def test_clean_chunks_take_the_fast_path(tmp_path, monkeypatch, fmt, line, optio
 def test_directory_is_not_a_log(tmp_path):
     with pytest.raises(IsADirectoryError, match="is a directory"):
         read_log(tmp_path, "pololu", rate_hz=1)
+
+
+def test_a_refused_chunk_is_split_and_the_rest_stays_on_the_fast_path(tmp_path, monkeypatch):
+    from imulib import logs
+
+    monkeypatch.setattr(logs, "_SLOW_LINES", 4)
+    slow_lines = []
+    slow = logs._Scan._slow
+    monkeypatch.setattr(
+        logs._Scan, "_slow", lambda self, chunk, first: slow_lines.append(len(chunk)) or slow(
+            self, chunk, first)
+    )  # fmt: skip
+    lines = [GOOD] * 200
+    for i in (17, 18, 150):
+        lines[i] = "A: 1 2 3 M: 4 5\n"
+    df = read_log(write(tmp_path, "".join(lines)), "pololu", rate_hz=10, strict=False)
+    assert [s["line"] for s in df.attrs["skipped"]] == [18, 19, 151]
+    np.testing.assert_allclose(df["t_s"], (df.attrs["line"] - 1) / 10)  # slots kept
+    assert sum(slow_lines) <= 3 * 4  # only the small pieces around the bad lines
