@@ -101,7 +101,10 @@ def _atomic(path: Path):
 
     An interrupted or failed run leaves the old file (or none), never a half-written one.
     """
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise CliError(f"{path}: cannot write there ({e.strerror})") from None
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -109,6 +112,9 @@ def _atomic(path: Path):
     try:
         yield Path(tmp)
         os.replace(tmp, path)
+    except OSError as e:  # a full disk, say: name the output, not the temporary file
+        Path(tmp).unlink(missing_ok=True)
+        raise CliError(f"{path}: could not be written ({e.strerror or e})") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -259,6 +260,11 @@ def test_clean_errors_instead_of_tracebacks(tmp_path):
     assert "is a directory" in err and str(tmp_path) in err
     err = one_line_error(imulib("decode", log, "--format", "pololu", "--rate", 10, "-o", tmp_path))
     assert "is a directory" in err
+    if Path("/sys/kernel").is_dir():  # unwritable even for root (sysfs)
+        unwritable = Path("/sys/kernel/imulib-test.csv")
+        err = one_line_error(imulib("decode", log, "--format", "pololu", "--rate", 10, "-o",
+                                    unwritable))  # fmt: skip
+        assert err.startswith(f"imulib: error: {unwritable}: ")
 
 
 def test_columns_with_spaces_rate_with_timestamps_and_pdf(tmp_path):
