@@ -205,6 +205,8 @@ def describe_sampling(
     if n < 2 and rate_hz is None:
         raise ValueError("one timestamped sample has no rate; give rate_hz")
     duration = float(t[-1] - t[0])
+    if duration == 0 and rate_hz is None:
+        raise ValueError(f"all {n} timestamps are equal ({t[0]:g} s): they give no rate")
     if resolution_s is None:
         resolution_s = _resolution(t) if timestamped else 0.0
 

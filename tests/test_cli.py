@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from imulib import error_model
+from imulib.sensors import sensor
 from imulib.units import STANDARD_GRAVITY_MPS2
 
 
@@ -136,7 +137,7 @@ def test_calibrate_six_positions(tmp_path):
 # --- issue 14: time is data, files are safe, plausibility ------------------------------------
 
 COLUMNS = "t_ms,ax_counts,ay_counts,az_counts"
-ACC_LSB = 0.061e-3 * STANDARD_GRAVITY_MPS2  # LSM303D at ±2 g (datasheet Table 3), m/s² per count
+ACC_LSB = sensor("LSM303D-accel").sensitivity_si(2)  # 0.061 mg/LSB at ±2 g (LSM303D datasheet)
 
 
 def columns_log(path, times_ms, ax=1672):

@@ -61,6 +61,8 @@ def test_without_timestamps_the_rate_is_given_and_a_dropped_slot_is_a_gap():
 def test_bad_times():
     with pytest.raises(ValueError, match="decrease at line 3"):
         describe_sampling([0.0, 1.0, 0.5])
+    with pytest.raises(ValueError, match="all 3 timestamps are equal"):
+        describe_sampling([2.0, 2.0, 2.0])
     with pytest.raises(ValueError, match="no samples"):
         describe_sampling([])
     with pytest.raises(ValueError, match="positive"):
