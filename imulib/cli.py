@@ -12,6 +12,10 @@ Examples::
     imulib allan my.csv --column az_mps2 --rate 10 --json
     imulib kalman my.csv --column ax_mps2 --column ay_mps2 --rate 10 --model wiener -o k.png
     imulib calibrate xp.log xm.log yp.log ym.log zp.log zm.log --format pololu --rate 10
+
+(About 780 lines, over the project's ~500: one sub-command is a screenful next to the
+others, sharing the input, output and reporting helpers at the top; a package would scatter
+them.)
 """
 
 from __future__ import annotations

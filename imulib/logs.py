@@ -18,6 +18,9 @@ The file is read in chunks of :data:`CHUNK_BYTES`: a chunk of plain data lines i
 pandas' C reader, anything else line by line, with the same rules either way (ASCII digits,
 integers in count fields, a comment only on a line of its own), so memory is the output arrays
 plus a constant.
+
+(About 770 lines, over the project's ~500: the format descriptions, the chunked reader and the
+timestamp checks are one pipeline from text to samples, and each part is private to it.)
 """
 
 from __future__ import annotations
