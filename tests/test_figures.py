@@ -160,14 +160,19 @@ def _recolour(png: Path, out: Path, rgb_from, rgb_to) -> int:
 
 
 def test_a_changed_line_colour_fails_naming_the_figure_and_its_rms(tmp_path):
-    # Matplotlib's first colour (C0, #1f77b4) redrawn as C3 (#d62728) in one committed figure.
+    # Matplotlib's first colour (C0, #1f77b4) redrawn as C3 (#d62728) in one committed figure:
+    # the first (by name) that draws C0 on at least 100 pixels.
     shutil.copytree(figures.FIGURES_DIR, tmp_path, dirs_exist_ok=True)
-    assert _recolour(figures.FIGURES_DIR / "fig-5.1.png", tmp_path / "fig-5.1.png",
-                     (31, 119, 180), (214, 39, 40)) > 100  # fmt: skip
+    for png in sorted(figures.FIGURES_DIR.glob("*.png")):
+        if _recolour(png, tmp_path / png.name, (31, 119, 180), (214, 39, 40)) >= 100:
+            break
+        shutil.copy2(png, tmp_path / png.name)  # unchanged after all
+    else:
+        pytest.fail("no committed figure draws in C0")
     problems = figures.compare(tmp_path)
     assert len(problems) == 1
     name, rms = re.fullmatch(r"changed  (\S+): RMS ([\d.]+) > 0.25", problems[0]).groups()
-    assert name == "fig-5.1.png" and float(rms) > 4 * plotting.RMS_TOLERANCE
+    assert name == png.name and float(rms) > 4 * plotting.RMS_TOLERANCE
 
 
 def _line_figure(offset_px: float = 0.0, colour: str = "C0"):
