@@ -35,7 +35,17 @@ import pandas as pd
 from . import standin
 from .logs import read_log
 
-__all__ = ["DATA_DIR", "MANIFEST", "Dataset", "DATASETS", "ROBOT_FILES", "DataError", "path", "load", "verify"]
+__all__ = [
+    "DATA_DIR",
+    "MANIFEST",
+    "Dataset",
+    "DATASETS",
+    "ROBOT_FILES",
+    "DataError",
+    "path",
+    "load",
+    "verify",
+]
 
 #: The data folder of the compendium (override with the environment variable IMULIB_DATA_DIR).
 DATA_DIR = Path(os.environ.get("IMULIB_DATA_DIR", Path(__file__).resolve().parents[1] / "data"))

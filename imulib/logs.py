@@ -81,7 +81,7 @@ _TEMPLATES = {
 }  # fmt: skip
 
 #: Formats understood by :func:`read_log`.
-FORMATS = ("pololu", "pololu-legacy", "pololu-gyro", "pololu-ahrs", "columns")
+FORMATS = ("pololu", "pololu-legacy", "pololu-gyro", "pololu-ahrs", "columns", "robot-mat")
 
 # Recognised column names of the "columns" format: quantity+axis + "_" + unit of the file.
 _COLUMN_RE = re.compile(r"^(?P<q>[agm])(?P<axis>[xyz])_(?P<unit>counts|mps2|g|rads|dps|T|gauss)$")
@@ -325,7 +325,9 @@ def read_log(
         ``,AN:`` six raw values (gyro x y z, accel x y z) and three calibrated
         magnetometer values (MinIMU-9 AHRS sketch);
         ``"columns"``: a whitespace (or ``delimiter``-separated) table, one column name per
-        file column in ``columns``.
+        file column in ``columns``;
+        ``"robot-mat"``: a recording of the robot-arm data set (keyword ``sensor=``, the
+        board), read by :func:`imulib.robot_mat.read_robot_mat`.
     rate_hz : float, optional
         Nominal sample rate, Hz. Required when the log has no timestamps (then
         ``t_s = i / rate_hz``); with timestamps it sets the nominal interval for gap detection.
@@ -386,6 +388,10 @@ def read_log(
     """
     if format not in FORMATS:
         raise ValueError(f"unknown log format {format!r}; known: {', '.join(FORMATS)}")
+    if format == "robot-mat":  # MATLAB files of the robot-arm data set: imulib.robot_mat
+        from .robot_mat import read_robot_mat
+
+        return read_robot_mat(path, strict=strict, rate_hz=rate_hz, **sensor_options)
     if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
     sensors = _sensor_options(sensor_options)
