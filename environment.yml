@@ -22,4 +22,6 @@ dependencies:
       - allantools==2024.6
       - papermill==2.7.0
       - nbval==0.11.0
+      - ahrs==0.4.0
+      - imufusion==1.3.3
       - -e .

@@ -1,0 +1,276 @@
+"""Orientation from gyro + accelerometer: a multiplicative (error-state) EKF with gyro bias.
+
+This is the "nonlinear model" the thesis names as future work (chapter 6). The state is the
+orientation quaternion q (scalar first, the rotation taking sensor-frame vectors into the
+navigation frame, z up) and the gyro bias b (rad/s). The filter carries the *error* state
+δx = [δθ, δb] (six components; δθ a small rotation in the sensor frame, q_true = q ⊗ Exp(δθ)),
+so the covariance stays 6×6 and the quaternion keeps unit length (Sola 2017, §7; Markley &
+Crassidis 2014, §6.2).
+
+Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
+
+    ω̂ = ω_m − b,   q ← q ⊗ Exp(ω̂ Δt),   b ← b                     (Sola 2017, eq. 260)
+    F = [[Exp(ω̂ Δt)ᵀ, −I Δt], [0, I]]                                (Sola 2017, eq. 269)
+    Q = diag(σ_g² Δt I, σ_b² Δt I)                                  (Sola 2017, eq. 273)
+    P ← F P Fᵀ + Q
+
+Accelerometer update: at low acceleration the sensor reads the specific force of gravity,
+
+    h(q) = R(q)ᵀ [0, 0, g],   H = [[h(q)]×, 0]                       (Sola 2017, eq. 279)
+    S = H P Hᵀ + R_a,   K = P Hᵀ S⁻¹,   δx = K (f_m − h(q))
+    q ← q ⊗ Exp(δθ),   b ← b + δb,   P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ  (Joseph form)
+
+R_a = σ_a² I is inflated by the squared departure of |f_m| from g (the body's own acceleration
+is a measurement error for this model). Gravity fixes the two tilt angles (roll, pitch) and the
+bias on the horizontal axes; heading is unobservable without a magnetometer: its variance grows
+as σ_g² t and its error as the integrated z-gyro error.
+
+References
+----------
+J. Solà, "Quaternion kinematics for the error-state Kalman filter", arXiv:1711.02508 (2017).
+F. L. Markley, J. L. Crassidis, *Fundamentals of Spacecraft Attitude Determination and
+Control*, Springer 2014, ch. 6. D. Pınar, MSc thesis, Başkent University 2017, ch. 6.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .sensors import STANDARD_GRAVITY_MPS2
+
+__all__ = [
+    "AttitudeResult",
+    "attitude_ekf",
+    "quat_multiply",
+    "quat_exp",
+    "quat_to_matrix",
+    "quat_from_accel",
+    "tilt_error",
+    "skew",
+]
+
+
+def skew(v) -> np.ndarray:
+    """The cross-product matrix [v]×, so that [v]× u = v × u."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def quat_multiply(p, q) -> np.ndarray:
+    """Hamilton product p ⊗ q of scalar-first quaternions (broadcasts over leading axes)."""
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_exp(rotvec) -> np.ndarray:
+    """Exp(θ): the unit quaternion of the rotation vector θ (rad) (Sola 2017, eq. 101)."""
+    rotvec = np.asarray(rotvec, float)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(θ/2)/θ, with its series near 0
+    k = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5)
+    return np.concatenate([np.cos(half), k * rotvec], axis=-1)
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    """Rotation matrix R(q) (sensor → navigation) of scalar-first unit quaternions."""
+    q = np.asarray(q, float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def quat_from_accel(f) -> np.ndarray:
+    """The level-heading quaternion (yaw 0) that tilts [0, 0, 1] onto the specific force f."""
+    f = np.asarray(f, float) / np.linalg.norm(f)
+    # rotation taking sensor-frame f onto navigation z: axis f × z, angle acos(f·z)
+    axis = np.cross(f, [0.0, 0.0, 1.0])
+    s, c = np.linalg.norm(axis), f[2]
+    if s < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0]) if c > 0 else np.array([0.0, 1.0, 0.0, 0.0])
+    return quat_exp(axis / s * np.arctan2(s, c))
+
+
+def tilt_error(q_est, q_true) -> np.ndarray:
+    """Tilt error, rad: the horizontal (x, y) navigation-frame components of the rotation
+    between the estimated and true "up" directions (heading errors do not enter).
+
+    Returns an (N, 2) array; the tilt angle is its row norm.
+    """
+    up_est = quat_to_matrix(q_est)[..., 2, :]  # navigation z in sensor axes: row 2 of R
+    up_true = quat_to_matrix(q_true)[..., 2, :]
+    # small rotation (sensor frame) taking the true up onto the estimated one, to nav frame
+    cross = np.cross(up_true, up_est)
+    angle = np.arctan2(np.linalg.norm(cross, axis=-1), np.sum(up_true * up_est, axis=-1))
+    s = np.linalg.norm(cross, axis=-1, keepdims=True)
+    rot_sensor = np.where(s > 1e-15, cross / np.where(s > 1e-15, s, 1.0), 0.0) * angle[..., None]
+    rot_nav = np.einsum("...ij,...j->...i", quat_to_matrix(q_true), rot_sensor)
+    return rot_nav[..., :2]
+
+
+@dataclass(frozen=True, eq=False)
+class AttitudeResult:
+    """Output of :func:`attitude_ekf`.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (N,)
+    q : ndarray, shape (N, 4)
+        Orientation after each sample's update, scalar first, sensor → navigation.
+    bias : ndarray, shape (N, 3)
+        Gyro bias estimate, rad/s.
+    P : ndarray, shape (N, 6, 6)
+        Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²)].
+    nis : ndarray, shape (N,)
+        Normalised innovation squared of each accelerometer update (3 degrees of freedom).
+    """
+
+    t_s: np.ndarray
+    q: np.ndarray
+    bias: np.ndarray
+    P: np.ndarray
+    nis: np.ndarray
+
+    def tilt_cov(self) -> np.ndarray:
+        """(N, 2, 2) covariance of the tilt error in navigation-frame x, y, rad²."""
+        R = quat_to_matrix(self.q)
+        P_nav = R @ self.P[:, :3, :3] @ np.swapaxes(R, -1, -2)
+        return P_nav[:, :2, :2]
+
+    def tilt_std(self) -> np.ndarray:
+        """Per-axis RMS tilt standard deviation sqrt((P_xx + P_yy)/2), rad."""
+        c = self.tilt_cov()
+        return np.sqrt(0.5 * (c[:, 0, 0] + c[:, 1, 1]))
+
+    def heading_std(self) -> np.ndarray:
+        """Standard deviation of the heading (rotation about navigation z), rad."""
+        R = quat_to_matrix(self.q)
+        P_nav = R @ self.P[:, :3, :3] @ np.swapaxes(R, -1, -2)
+        return np.sqrt(P_nav[:, 2, 2])
+
+
+def propagate(q, b, P, omega, dt, gyro_noise, bias_walk):
+    """One propagation step: quaternion, bias, error covariance (module docstring)."""
+    rot = (omega - b) * dt
+    dq = quat_exp(rot)
+    R_step = quat_to_matrix(dq)
+    F = np.eye(6)
+    F[:3, :3] = R_step.T
+    F[:3, 3:] = -np.eye(3) * dt
+    Q = np.diag([gyro_noise**2 * dt] * 3 + [bias_walk**2 * dt] * 3)
+    q = quat_multiply(q, dq)
+    return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
+
+
+def accel_model(q, g):
+    """h(q) and its Jacobian H with respect to the error state."""
+    h = quat_to_matrix(q).T @ np.array([0.0, 0.0, g])
+    H = np.zeros((3, 6))
+    H[:, :3] = skew(h)
+    return h, H
+
+
+def update(q, b, P, f, accel_noise, g):
+    """One accelerometer update (module docstring); returns q, b, P, NIS."""
+    h, H = accel_model(q, g)
+    var = accel_noise**2 + (np.linalg.norm(f) - g) ** 2
+    Ra = np.eye(3) * var
+    S = H @ P @ H.T + Ra
+    nu = f - h
+    K = np.linalg.solve(S, H @ P).T
+    dx = K @ nu
+    q = quat_multiply(q, quat_exp(dx[:3]))
+    IKH = np.eye(6) - K @ H
+    P = IKH @ P @ IKH.T + K @ Ra @ K.T
+    return q / np.linalg.norm(q), b + dx[3:], P, float(nu @ np.linalg.solve(S, nu))
+
+
+def attitude_ekf(
+    t_s,
+    gyro_rads,
+    accel_mps2,
+    *,
+    gyro_noise: float = 0.1,
+    bias_walk: float = 1e-4,
+    accel_noise: float = 2.0,
+    tilt0_std: float = np.deg2rad(2.0),
+    heading0_std: float = 0.0,
+    bias0_std: float = np.deg2rad(1.0),
+    q0=None,
+    init_samples: int = 10,
+    g: float = STANDARD_GRAVITY_MPS2,
+) -> AttitudeResult:
+    """Run the error-state EKF over a record with its own time steps.
+
+    Parameters
+    ----------
+    t_s : (N,) array_like
+        Sample times, s, strictly increasing (irregular steps are used as they are).
+    gyro_rads : (N, 3) array_like
+        Angular rate, rad/s, sensor axes.
+    accel_mps2 : (N, 3) array_like
+        Specific force, m/s², sensor axes.
+    gyro_noise : float
+        Gyro white noise σ_g, rad/s/√Hz (angle random walk).
+    bias_walk : float
+        Gyro bias random walk σ_b, rad/s/√s.
+    accel_noise : float
+        Accelerometer noise σ_a per axis for the gravity measurement, m/s² (it also covers
+        the body's small accelerations and the accelerometer's own calibration errors).
+    tilt0_std, heading0_std, bias0_std : float
+        Initial standard deviations, rad and rad/s. Heading 0: the navigation frame's x axis
+        is defined as the sensor's initial heading.
+    q0 : (4,) array_like, optional
+        Initial orientation; default from the mean of the first ``init_samples``
+        accelerometer samples with heading 0 (:func:`quat_from_accel`).
+    g : float
+        Gravity magnitude, m/s².
+
+    Returns
+    -------
+    AttitudeResult
+    """
+    t = np.asarray(t_s, float)
+    omega = np.asarray(gyro_rads, float)
+    f = np.asarray(accel_mps2, float)
+    n = t.size
+    if omega.shape != (n, 3) or f.shape != (n, 3):
+        raise ValueError(f"gyro and accel must be ({n}, 3), got {omega.shape} and {f.shape}")
+    if n < 2 or not (np.diff(t) > 0).all():
+        raise ValueError("t_s must have at least two strictly increasing samples")
+    if not (np.isfinite(omega).all() and np.isfinite(f).all()):
+        raise ValueError("gyro and accel must be finite (drop bad samples first)")
+    q = quat_from_accel(f[:init_samples].mean(axis=0)) if q0 is None else np.asarray(q0, float)
+    b = np.zeros(3)
+    # initial δθ covariance: tilt in nav x, y and heading about nav z, rotated to sensor frame
+    R0 = quat_to_matrix(q)
+    P = np.zeros((6, 6))
+    P[:3, :3] = R0.T @ np.diag([tilt0_std**2, tilt0_std**2, heading0_std**2]) @ R0
+    P[3:, 3:] = np.eye(3) * bias0_std**2
+    qs, bs, Ps, nis = (np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 6, 6)), np.empty(n))
+    q, b, P, nis[0] = update(q, b, P, f[0], accel_noise, g)
+    qs[0], bs[0], Ps[0] = q, b, P
+    for k in range(1, n):
+        # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
+        q, b, P, _, _ = propagate(q, b, P, omega[k - 1], t[k] - t[k - 1], gyro_noise, bias_walk)
+        q, b, P, nis[k] = update(q, b, P, f[k], accel_noise, g)
+        qs[k], bs[k], Ps[k] = q, b, P
+    return AttitudeResult(t_s=t, q=qs, bias=bs, P=Ps, nis=nis)
