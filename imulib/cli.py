@@ -48,7 +48,8 @@ def _add_input_options(p, *, rate_required=False):
     p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
     p.add_argument("--lenient", action="store_true", help="skip bad lines and report them")
     for role in _SENSOR_OPTIONS:
-        p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. LSM303D-{role}")
+        example = {"accel": "LSM303D-accel", "gyro": "L3GD20H-gyro", "mag": "LSM303D-mag"}[role]
+        p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. {example}")
         p.add_argument(f"--{role}-full-scale", type=float, metavar="FS")
 
 
@@ -306,12 +307,46 @@ def _cmd_kalman(args):
         "mean_nis": float(np.mean(result.nis)),
         "method": result.method,
     }
+    verdict = kalman.nis(result)
+    summary["nis_bounds"] = [verdict.lower, verdict.upper]
+    summary["model_fits"] = bool(verdict.consistent)
+    if not verdict.consistent:
+        summary["verdict"] = (
+            f"the model does not fit this data: mean NIS {verdict.mean:.3g} is outside its "
+            f"95 % chi-square bounds [{verdict.lower:.3g}, {verdict.upper:.3g}]"
+        )
+        print(f"imulib: {summary['verdict']}", file=sys.stderr)
     if args.json:
         _print_json(summary)
     elif not args.quiet:
         for name, value, s in zip(names, result.x[-1], std[-1], strict=True):
             print(f"{name:>3} = {value: .6g} ± {s:.3g}")
         print(f"mean NIS = {summary['mean_nis']:.3f} (expected {z.shape[1]})")
+
+
+def _cmd_track(args):
+    from . import navigation
+
+    if args.format == "robot-mat":
+        if not args.sensor:
+            raise CliError(
+                "robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
+            )
+        df = read_log(args.file, "robot-mat", sensor=args.sensor, strict=not args.lenient)
+    else:
+        df = _read_input(args.file, args)
+    _report_skipped(df, args.quiet)
+    summary = navigation.track_command(
+        df, csv=args.csv, png=args.output, title=Path(args.file).name
+    )
+    if not summary["attitude_nis"]["fits"]:
+        print(f"imulib: {summary['attitude_nis']['verdict']}", file=sys.stderr)
+    if args.json:
+        _print_json(summary)
+    elif not args.quiet:
+        for key in ("tilt_rms_deg", "tilt_max_deg", "position_rms_m", "within_2sigma"):
+            if key in summary:
+                print(f"{key} = {summary[key]}")
 
 
 def _plot_kalman(t, table, names, path, title):
@@ -323,11 +358,14 @@ def _plot_kalman(t, table, names, path, title):
         ax.plot(t, table[name], lw=1)
         s = table[f"std_{name}"]
         ax.fill_between(t, table[name] - s, table[name] + s, alpha=0.3)
-        ax.set_ylabel(name)
+        ax.set_ylabel(f"{name} [{_STATE_UNITS.get(name[:-1] if len(name) > 1 else '', 'm')}]")
     axes[0].set_title(title)
     axes[-1].set_xlabel("time [s]")
     _save(fig, path)
 
+
+#: Unit of a Kalman state by its name's prefix: x, vx, ax (position, velocity, acceleration).
+_STATE_UNITS = {"": "m", "v": "m/s", "a": "m/s²"}
 
 POSITIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 
@@ -400,6 +438,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="PNG of the estimates")
     p.add_argument("--csv", help="CSV of the estimates and their standard deviations")
     p.set_defaults(func=_cmd_kalman)
+
+    p = sub.add_parser("track", help="attitude + position tracker (chapter 6) on accel+gyro")
+    p.add_argument("file")
+    _add_input_options(p)
+    p.add_argument("--sensor", help="board of a robot-mat file, e.g. LSM9DS0")
+    p.add_argument("--csv", required=True, help="CSV of orientation, position and their σ")
+    p.add_argument("-o", "--output", help="PNG of tilt σ and position with ±2σ")
+    p.set_defaults(func=_cmd_track)
 
     p = sub.add_parser("calibrate", help="six-position calibration -> parameter table")
     p.add_argument("files", nargs="+", help="six static logs: +x -x +y -y +z -z (axis up)")

@@ -5,8 +5,9 @@ frame (z up) and gravity removed, a_n = R(q) f − [0, 0, g] (Titterton & Weston
 at low speed). Each axis then runs the thesis's constant-acceleration ("Wiener") model
 (thesis eqs. 4.22–4.31) with each sample's own Δt: F and Q are rebuilt per step by
 :func:`imulib.models.constant_acceleration`. The measurement variance of a_n is honest about
-the attitude: R_k = σ_a² + g² σ_tilt,k² on the horizontal axes (a tilt error δ leaks g·δ of
-gravity into them), σ_a² on z.
+the attitude and the accelerometer's deterministic errors: R_k = σ_a² + g² (σ_tilt,k² + σ_s²)
+(a tilt error δ leaks g·δ of gravity into the horizontal axes; a scale or misalignment error
+σ_s leaks g·σ_s into any axis once the sensor has turned).
 
 Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself says it is still
 (gyro norm and the departure of |f| from g both small over a window), velocity is measured as
@@ -33,7 +34,10 @@ from .attitude import AttitudeResult, quat_to_matrix
 from .models import constant_acceleration
 from .sensors import STANDARD_GRAVITY_MPS2
 
-__all__ = ["PositionResult", "nav_acceleration", "detect_still", "wiener_position"]
+__all__ = [
+    "PositionResult", "TRACK_COLUMNS", "nav_acceleration", "detect_still", "wiener_position",
+    "track", "truth_in_nav_frame", "evaluate",
+]  # fmt: skip
 
 
 def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVITY_MPS2):
@@ -48,8 +52,8 @@ def detect_still(
     accel_mps2,
     *,
     window_s: float = 0.3,
-    gyro_max: float = np.deg2rad(2.0),
-    accel_max: float = 0.15,
+    gyro_max: float = np.deg2rad(3.0),
+    accel_max: float = 0.3,
     g: float = STANDARD_GRAVITY_MPS2,
 ) -> np.ndarray:
     """Samples at which the sensor is still, from the sensor alone (boolean, (N,)).
@@ -106,9 +110,11 @@ def wiener_position(
     *,
     tilt_std=None,
     jerk_psd: float = 1.0,
-    accel_noise: float = 0.1,
+    accel_noise: float = 0.3,
     still=None,
     zupt_std: float = 0.005,
+    rest_s: float = 0.5,
+    scale_std: float = 0.02,
     g: float = STANDARD_GRAVITY_MPS2,
 ) -> PositionResult:
     """Per-axis Wiener (constant-acceleration) filter with the record's own time steps.
@@ -128,6 +134,12 @@ def wiener_position(
         Samples for a zero-velocity update (:func:`detect_still`); None: no ZUPTs.
     zupt_std : float
         σ of the zero-velocity pseudo-measurement, m/s.
+    scale_std : float
+        Relative σ of the accelerometer's scale and misalignment errors: adds (g σ)² to R on
+        every axis (once the sensor has turned, they leak gravity into all three).
+    rest_s : float
+        Length of the rest at the start of the record, s: the mean of ``a_nav`` over it is
+        removed (the record must start still).
 
     Returns
     -------
@@ -140,31 +152,210 @@ def wiener_position(
     n = t.size
     still = np.zeros(n, bool) if still is None else np.asarray(still, bool)
     tilt_var = np.zeros(n) if tilt_std is None else np.asarray(tilt_std, float) ** 2
+    # Level the record on its own start: the mean of a_nav over the first rest window (the
+    # accelerometer's bias and scale error on gravity, seen in the navigation frame).
+    rest = t < t[0] + rest_s
+    a = a - a[rest].mean(axis=0)
     xs, stds, nis = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
-    H_a = np.array([[0.0, 0.0, 1.0]])
-    H_v = np.array([[0.0, 1.0, 0.0]])
-    for axis in range(3):
-        x = np.array([0.0, 0.0, a[0, axis]])
-        P = np.diag([1e-6, 1e-6, accel_noise**2])
-        for k in range(n):
-            if k:
-                model = constant_acceleration(t[k] - t[k - 1], jerk_psd, 1.0, axes=1)
-                x = model.F @ x
-                P = model.F @ P @ model.F.T + model.Q
-            r = accel_noise**2 + (g**2 * tilt_var[k] if axis < 2 else 0.0)
-            x, P, nis[k, axis] = _scalar_update(x, P, H_a, a[k, axis], r)
+    x = np.zeros(9)
+    x[2::3] = a[0]
+    P = np.diag([1e-6, 1e-6, accel_noise**2] * 3)
+    rows = np.eye(9)
+    for k in range(n):
+        if k:  # F and Q for this sample's own interval (thesis eqs. 4.29, 4.31)
+            model = constant_acceleration(t[k] - t[k - 1], jerk_psd, 1.0, axes=3)
+            x = model.F @ x
+            P = model.F @ P @ model.F.T + model.Q
+        # attitude and accelerometer scale errors leak gravity into every axis
+        r = accel_noise**2 + g**2 * (tilt_var[k] + scale_std**2)
+        for axis in range(3):
+            x, P, nis[k, axis] = _scalar_update(x, P, rows[3 * axis + 2], a[k, axis], r)
             if still[k]:
-                x, P, _ = _scalar_update(x, P, H_v, 0.0, zupt_std**2)
-            xs[k, axis] = x
-            stds[k, axis] = np.sqrt(np.diag(P))
+                x, P, _ = _scalar_update(x, P, rows[3 * axis + 1], 0.0, zupt_std**2)
+        xs[k] = x.reshape(3, 3)
+        stds[k] = np.sqrt(np.diag(P)).reshape(3, 3)
     return PositionResult(t_s=t, x=xs, std=stds, zupt=still, nis=nis)
 
 
-def _scalar_update(x, P, H, z, r):
-    s = (H @ P @ H.T).item() + r
-    K = (P @ H.T)[:, 0] / s
-    nu = z - (H @ x).item()
-    x = x + K * nu
-    IKH = np.eye(3) - np.outer(K, H)
-    P = IKH @ P @ IKH.T + np.outer(K, K) * r
-    return x, P, nu * nu / s
+def _scalar_update(x, P, h, z, r):
+    """Kalman update with one scalar measurement z = h·x + v, v ~ N(0, r) (Joseph form)."""
+    ph = P @ h
+    s = h @ ph + r
+    K = ph / s
+    nu = z - h @ x
+    IKH = np.eye(x.size) - np.outer(K, h)
+    return x + K * nu, IKH @ P @ IKH.T + np.outer(K, K) * r, nu * nu / s
+
+
+#: Columns of :func:`track`'s output (the ``imulib track --csv`` contract).
+TRACK_COLUMNS = (
+    "t_s", "qw", "qx", "qy", "qz", "tilt_std_deg",
+    "x_m", "y_m", "z_m", "std_x_m", "std_y_m", "std_z_m",
+)  # fmt: skip
+_ACCEL = ["ax_mps2", "ay_mps2", "az_mps2"]
+_GYRO = ["gx_rads", "gy_rads", "gz_rads"]
+_TRUTH_Q = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
+_TRUTH_P = ["truth_x_m", "truth_y_m", "truth_z_m"]
+
+
+def track(df, *, zupt: bool = True, attitude_options=None, position_options=None):
+    """The chapter's tracker on a log: attitude EKF, gravity removal, Wiener position + ZUPTs.
+
+    Only the sensor columns (``ax_mps2 … gz_rads``, ``t_s``) are used to estimate; truth
+    columns, when present (``truth_q*``, ``truth_*_m``), are used for :func:`evaluate` only.
+
+    Returns
+    -------
+    out : pandas.DataFrame
+        Columns :data:`TRACK_COLUMNS`: orientation (scalar first, sensor → navigation, z up,
+        heading = the sensor's initial heading), its tilt σ, position relative to the first
+        sample and its σ.
+    att : AttitudeResult
+    pos : PositionResult
+    """
+    import pandas as pd
+
+    missing = [c for c in ["t_s", *_ACCEL, *_GYRO] if c not in df.columns]
+    if missing:
+        raise ValueError(f"the log has no column(s) {missing}: track needs t_s, accel and gyro")
+    from .attitude import attitude_ekf
+
+    t = df["t_s"].to_numpy(float)
+    f, w = df[_ACCEL].to_numpy(float), df[_GYRO].to_numpy(float)
+    att = attitude_ekf(t, w, f, **(attitude_options or {}))
+    still = detect_still(t, w, f) if zupt else None
+    pos = wiener_position(
+        t, nav_acceleration(att, f), tilt_std=att.tilt_std(), still=still,
+        **(position_options or {}),
+    )  # fmt: skip
+    out = pd.DataFrame(
+        np.column_stack([t, att.q, np.degrees(att.tilt_std()), pos.position, pos.position_std]),
+        columns=list(TRACK_COLUMNS),
+    )
+    return out, att, pos
+
+
+def truth_in_nav_frame(df):
+    """Truth orientation and position in the tracker's navigation frame.
+
+    The navigation frame is the robot base frame turned about z to the tool's initial heading
+    and with its origin at the first sample: q_nav = Rz(−ψ₀) ⊗ q_truth, p_nav = Rz(−ψ₀)(p − p₀).
+    """
+    from .attitude import quat_exp, quat_multiply
+
+    q = df[_TRUTH_Q].to_numpy(float)
+    R0 = quat_to_matrix(q[0])
+    yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
+    q_nav = quat_multiply(quat_exp([0.0, 0.0, -yaw0]), q)
+    p = df[_TRUTH_P].to_numpy(float)
+    c, s = np.cos(yaw0), np.sin(yaw0)
+    Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return q_nav, (p - p[0]) @ Rz_inv.T
+
+
+def evaluate(df, out, att: AttitudeResult) -> dict:
+    """Errors against the truth columns: tilt RMS/max (deg), position RMS (m), 2σ shares, NEES.
+
+    Samples whose truth quaternion the decoder renormalised (``df.attrs["truth_renormalised"]``,
+    upstream interpolation across q → −q) are left out. ``within_2sigma["tilt"]`` is the share of
+    the two horizontal tilt components inside ±2σ of their own σ (95.4 % if the σ is honest).
+    """
+    from .attitude import tilt_error
+
+    q_nav, p_nav = truth_in_nav_frame(df)
+    ok = np.ones(len(df), bool)
+    bad = df.attrs.get("truth_renormalised", [])
+    if len(bad):
+        ok &= ~np.isin(np.asarray(df.attrs["line"]), bad)
+    e_tilt = tilt_error(att.q, q_nav)[ok]
+    c = att.tilt_cov()[ok]
+    s_tilt = np.sqrt(np.stack([c[:, 0, 0], c[:, 1, 1]], axis=1))
+    angle = np.degrees(np.linalg.norm(e_tilt, axis=1))
+    e_pos = (out[["x_m", "y_m", "z_m"]].to_numpy() - p_nav)[ok]
+    s_pos = out[["std_x_m", "std_y_m", "std_z_m"]].to_numpy()[ok]
+    within = {"tilt": float(np.mean(np.abs(e_tilt) < 2 * s_tilt))}
+    within.update(
+        {a: float(np.mean(np.abs(e_pos[:, i]) < 2 * s_pos[:, i])) for i, a in enumerate("xyz")}
+    )
+    return {
+        "tilt_rms_deg": float(np.sqrt(np.mean(angle**2))),
+        "tilt_max_deg": float(angle.max()),
+        "position_rms_m": np.sqrt(np.mean(e_pos**2, axis=0)).tolist(),
+        "within_2sigma": within,
+        "tilt_nees": float(np.mean(np.einsum("ni,nij,nj->n", e_tilt, np.linalg.inv(c), e_tilt))),
+        "position_nees": np.mean((e_pos / s_pos) ** 2, axis=0).tolist(),
+        "samples_evaluated": int(ok.sum()),
+    }
+
+
+def nis_verdict(nis_values, dof: int, *, alpha: float = 0.05) -> dict:
+    """Mean NIS against its two-sided χ² bounds (Bar-Shalom et al. 2001, §5.4.2).
+
+    Returns ``{"mean_nis", "nis_bounds": [lo, hi], "fits": bool, "verdict": text}``; the text
+    says "the model does not fit this data" when the mean is outside the bounds.
+    """
+    from scipy.stats import chi2
+
+    v = np.asarray(nis_values, float).ravel()
+    count = v.size
+    lo = float(chi2.ppf(alpha / 2, dof * count) / count)
+    hi = float(chi2.ppf(1 - alpha / 2, dof * count) / count)
+    mean = float(v.mean())
+    fits = lo <= mean <= hi
+    verdict = (
+        f"mean NIS {mean:.3g} is inside its {100 * (1 - alpha):.0f} % chi-square bounds "
+        f"[{lo:.3g}, {hi:.3g}]"
+        if fits
+        else f"the model does not fit this data: mean NIS {mean:.3g} is outside its "
+        f"{100 * (1 - alpha):.0f} % chi-square bounds [{lo:.3g}, {hi:.3g}] (expected {dof})"
+    )
+    return {"mean_nis": mean, "nis_bounds": [lo, hi], "fits": fits, "verdict": verdict}
+
+
+def track_command(df, *, csv=None, png=None, title="") -> dict:
+    """What ``imulib track`` does: run :func:`track`, write the CSV/PNG, return the summary."""
+    out, att, pos = track(df)
+    if csv:
+        out.to_csv(csv, index=False, float_format="%.9g")
+    summary = {"n": len(out), "duration_s": float(out["t_s"].iloc[-1] - out["t_s"].iloc[0])}
+    dt = np.diff(out["t_s"].to_numpy())
+    summary["dt_s"] = {
+        "min": float(dt.min()),
+        "median": float(np.median(dt)),
+        "max": float(dt.max()),
+    }
+    summary["zupt_share"] = float(pos.zupt.mean())
+    summary["attitude_nis"] = nis_verdict(att.nis, 3)
+    has_truth = all(c in df.columns for c in (*_TRUTH_Q, *_TRUTH_P))
+    if has_truth:
+        summary.update(evaluate(df, out, att))
+    if png:
+        _plot_track(out, df if has_truth else None, png, title)
+    return summary
+
+
+def _plot_track(out, truth_df, path, title):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(7, 7), sharex=True)
+    t = out["t_s"].to_numpy()
+    axes[0].plot(t, out["tilt_std_deg"], label="tilt σ")
+    axes[0].set_ylabel("tilt σ [deg]")
+    p_nav = truth_in_nav_frame(truth_df)[1] if truth_df is not None else None
+    for i, a in enumerate("xyz"):
+        ax = axes[i + 1]
+        x, s = out[f"{a}_m"].to_numpy(), out[f"std_{a}_m"].to_numpy()
+        ax.plot(t, x, label="estimate")
+        ax.fill_between(t, x - 2 * s, x + 2 * s, alpha=0.25, label="±2σ")
+        if p_nav is not None:
+            ax.plot(t, p_nav[:, i], "k--", lw=1, label="robot")
+        ax.set_ylabel(f"{a} [m]")
+    axes[1].legend(loc="upper left", fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, metadata={"Software": None})
+    plt.close(fig)
