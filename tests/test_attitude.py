@@ -1,0 +1,102 @@
+"""The attitude error-state EKF: closed forms, and an independent filterpy implementation."""
+
+import numpy as np
+import pytest
+from filterpy.kalman import KalmanFilter
+
+from imulib.attitude import (
+    accel_model,
+    attitude_ekf,
+    propagate,
+    quat_exp,
+    quat_multiply,
+    quat_to_matrix,
+    tilt_error,
+)
+from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
+
+
+def test_pure_rotation_at_constant_rate_matches_the_closed_form():
+    # Closed form: constant body rate w about z for time T is the rotation Exp(w T)
+    # (Sola 2017, eq. 101). Irregular steps, no accelerometer information about yaw.
+    rng = np.random.default_rng(1)
+    t = np.cumsum(rng.uniform(0.002, 0.04, 2000))
+    t -= t[0]
+    w = np.array([0.0, 0.0, 0.7])
+    gyro = np.tile(w, (t.size, 1))
+    accel = np.tile([0.0, 0.0, G], (t.size, 1))
+    res = attitude_ekf(t, gyro, accel, bias0_std=1e-9, bias_walk=0.0)
+    expected = quat_exp(w * t[-1])
+    # same rotation up to sign: |<q, q_expected>| = 1 within float rounding of 2000 steps
+    assert abs(res.q[-1] @ expected) == pytest.approx(1.0, abs=1e-10)
+    # heading is unobservable: its sigma grows like sigma_g sqrt(t) (random walk)
+    hs = res.heading_std()
+    assert hs[-1] == pytest.approx(0.1 * np.sqrt(t[-1]), rel=0.02)
+
+
+@pytest.mark.parametrize("roll_deg", [10.0, -35.0, 80.0])
+def test_static_tilt_converges_to_the_true_tilt_and_horizontal_bias(roll_deg):
+    # A still sensor rolled by phi reads f = R^T [0, 0, g]; start the filter level (q0 = 1)
+    # with a 30 deg sigma: it must find the tilt (to 0.05 deg) and the x/y gyro bias.
+    q_true = quat_exp([np.deg2rad(roll_deg), 0.0, 0.0])
+    f = quat_to_matrix(q_true).T @ [0, 0, G]
+    bias = np.array([0.01, -0.02, 0.005])
+    t = np.arange(3000) * 0.01
+    res = attitude_ekf(
+        t, np.tile(bias, (t.size, 1)), np.tile(f, (t.size, 1)),
+        q0=[1, 0, 0, 0], tilt0_std=np.deg2rad(30), accel_noise=0.05, gyro_noise=1e-3,
+        bias0_std=0.05,
+    )  # fmt: skip
+    err = np.degrees(np.linalg.norm(tilt_error(res.q[-1:], q_true[None]), axis=1))[0]
+    assert err < 0.05
+    # Bias about the gravity axis is not observable from the accelerometer; the other two are.
+    up = quat_to_matrix(q_true).T @ [0, 0, 1]  # gravity direction in sensor axes
+    b_perp = res.bias[-1] - (res.bias[-1] @ up) * up
+    np.testing.assert_allclose(b_perp, bias - (bias @ up) * up, atol=2e-4)
+    assert np.sqrt(up @ res.P[-1, 3:, 3:] @ up) > 0.5 * 0.05  # stays near its prior sigma
+
+
+def test_jacobians_against_finite_differences():
+    rng = np.random.default_rng(2)
+    q = quat_exp(rng.normal(size=3))
+    h0, H = accel_model(q, G)
+    eps = 1e-7
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = eps
+        h1, _ = accel_model(quat_multiply(q, quat_exp(d)), G)
+        np.testing.assert_allclose((h1 - h0) / eps, H[:, i], atol=1e-5)
+
+
+def test_one_step_filter_equals_filterpy_driven_with_the_same_model():
+    # filterpy's linear KalmanFilter on the error state, given F, Q from propagate() and H
+    # from accel_model(), must give the same covariance and correction as attitude_ekf.
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.005, 0.03, 50))
+    gyro = rng.normal(scale=0.5, size=(50, 3))
+    accel = rng.normal(scale=0.3, size=(50, 3)) + [0, 0, G]
+    opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8)
+    res = attitude_ekf(t, gyro, accel, **opts)
+    q, b, P = res.q[0], res.bias[0], res.P[0]
+    kf = KalmanFilter(dim_x=6, dim_z=3)
+    for k in range(1, 50):
+        q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3)
+        h, H = accel_model(q, G)
+        kf.x, kf.P = np.zeros(6), P
+        kf.predict(F=F, Q=Q)
+        var = 0.8**2 + (np.linalg.norm(accel[k]) - G) ** 2
+        kf.update(accel[k] - h, R=np.eye(3) * var, H=H)
+        q = quat_multiply(q, quat_exp(kf.x[:3]))
+        q /= np.linalg.norm(q)
+        b = b + kf.x[3:]
+        P = kf.P
+        np.testing.assert_allclose(abs(q @ res.q[k]), 1.0, atol=1e-12)
+        np.testing.assert_allclose(b, res.bias[k], atol=1e-12)
+        np.testing.assert_allclose(P, res.P[k], rtol=1e-9, atol=1e-15)
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="increasing"):
+        attitude_ekf([0, 0], np.zeros((2, 3)), np.ones((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        attitude_ekf([0, 1], np.full((2, 3), np.nan), np.ones((2, 3)))

@@ -1,0 +1,77 @@
+"""imulib track on every robot-arm recording, as a subprocess; and the kalman verdict."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import imulib
+from imulib import datasets
+from imulib.navigation import TRACK_COLUMNS
+
+ROBOT = [(b, n) for b, paths in datasets.ROBOT_FILES.items() for n in paths]
+
+
+def _run(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "imulib", *map(str, args)], capture_output=True, text=True
+    )
+
+
+@pytest.mark.parametrize(("board", "n"), ROBOT)
+def test_track_every_file(board, n, tmp_path):
+    file = datasets.path(f"robot-{board.lower()}-path{n}")
+    out = tmp_path / "track.csv"
+    lenient = ["--lenient"] if (board, n) == ("LSM9DS0", 4) else []
+    r = _run(
+        "track", file, "--format", "robot-mat", "--sensor", board, "--csv", out, "--json", *lenient
+    )
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    df = pd.read_csv(out)
+    assert tuple(df.columns) == TRACK_COLUMNS and len(df) == summary["n"]
+    np.testing.assert_allclose(np.linalg.norm(df[["qw", "qx", "qy", "qz"]], axis=1), 1, atol=1e-9)
+    assert df[["x_m", "y_m", "z_m"]].iloc[0].abs().max() < 0.01  # relative to the first sample
+    # Tilt against the robot: RMS below 8 deg and max below 20 deg on every file (chapter 6's
+    # table: 3.6-6.9 deg RMS), with a 2-sigma share inside the issue's 70-99.5 % goal.
+    assert summary["tilt_rms_deg"] < 8 and summary["tilt_max_deg"] < 20
+    assert 0.70 <= summary["within_2sigma"]["tilt"] <= 0.995
+    assert len(summary["position_rms_m"]) == 3
+    assert set(summary["within_2sigma"]) == {"tilt", "x", "y", "z"}
+    if not summary["attitude_nis"]["fits"]:
+        assert "the model does not fit this data" in r.stderr
+
+
+def test_track_bad_sample_names_file_sample_field(tmp_path):
+    file = datasets.path("robot-lsm9ds0-path4")
+    r = _run(
+        "track", file, "--format", "robot-mat", "--sensor", "LSM9DS0", "--csv", tmp_path / "o.csv"
+    )
+    assert r.returncode == 1
+    assert str(file) in r.stderr and "367" in r.stderr and "ax_mps2" in r.stderr
+
+
+def test_track_needs_sensor_for_robot_mat(tmp_path):
+    file = datasets.path("robot-mpu9150-path1")
+    r = _run("track", file, "--format", "robot-mat", "--csv", tmp_path / "o.csv")
+    assert r.returncode == 1 and "--sensor" in r.stderr
+
+
+def test_kalman_says_when_the_model_does_not_fit(tmp_path):
+    # Wiener model with r far too small for the robot's accelerometer: mean NIS >> bounds.
+    csv = tmp_path / "a.csv"
+    df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+    df[["t_s", "ax_mps2"]].to_csv(csv, index=False)
+    r = _run("kalman", csv, "--column", "ax_mps2", "--r", "1e-6", "--rate", "100", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["model_fits"] is False and len(summary["nis_bounds"]) == 2
+    assert "the model does not fit this data" in r.stderr
+
+
+def test_kalman_help_names_real_sensors():
+    r = _run("kalman", "--help")
+    assert "LSM303D-gyro" not in r.stdout and "L3GD20H-gyro" in r.stdout
