@@ -36,7 +36,7 @@ from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "nav_acceleration", "detect_still", "wiener_position",
-    "track", "truth_in_nav_frame", "evaluate",
+    "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
 
@@ -235,38 +235,79 @@ def track(df, *, zupt: bool = True, attitude_options=None, position_options=None
     return out, att, pos
 
 
-def truth_in_nav_frame(df):
-    """Truth orientation and position in the tracker's navigation frame.
+def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float:
+    """Delay of the sensor's timestamps behind the robot's clock, s, from the data.
+
+    The robot's angular speed |ω| (from its quaternions, central differences over ±50 ms on a
+    5 ms grid) is cross-correlated with the gyro's (smoothed over 100 ms); the lag of the
+    peak is returned. Positive: the sensor sample stamped t was taken at robot time t − τ.
+    """
+    from scipy.spatial.transform import Rotation, Slerp
+
+    t, ok = df["t_s"].to_numpy(float), _truth_ok(df)
+    rot = Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]])
+    slerp = Slerp(t[ok], rot)
+    h = 0.05
+    grid = np.arange(t[ok][0] + h + max_lag_s, t[ok][-1] - h - max_lag_s, step_s)
+    w_truth = (slerp(grid - h).inv() * slerp(grid + h)).magnitude() / (2 * h)
+    w_gyro = np.interp(grid, t, np.linalg.norm(df[_GYRO].to_numpy(float), axis=1))
+    w_gyro = np.convolve(w_gyro, np.ones(20) / 20, "same")
+    lags = np.arange(-int(max_lag_s / step_s), int(max_lag_s / step_s) + 1)
+    corr = [np.corrcoef(np.roll(w_truth, lag), w_gyro)[0, 1] for lag in lags]
+    return float(lags[int(np.argmax(corr))] * step_s)
+
+
+def _truth_ok(df):
+    """Samples whose truth quaternion was not renormalised by the decoder."""
+    bad = df.attrs.get("truth_renormalised", [])
+    if not len(bad):
+        return np.ones(len(df), bool)
+    return ~np.isin(np.asarray(df.attrs["line"]), bad)
+
+
+def truth_in_nav_frame(df, latency_s: float = 0.0):
+    """Truth orientation and position in the tracker's navigation frame, at the sensor times.
 
     The navigation frame is the robot base frame turned about z to the tool's initial heading
     and with its origin at the first sample: q_nav = Rz(−ψ₀) ⊗ q_truth, p_nav = Rz(−ψ₀)(p − p₀).
+    With ``latency_s`` (:func:`truth_latency`) the truth is taken at t − τ (slerp for the
+    orientation, linear for the position, held at the ends).
     """
+    from scipy.spatial.transform import Rotation, Slerp
+
     from .attitude import quat_exp, quat_multiply
 
+    t, ok = df["t_s"].to_numpy(float), _truth_ok(df)
     q = df[_TRUTH_Q].to_numpy(float)
+    p = df[_TRUTH_P].to_numpy(float)
+    if latency_s:
+        tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
+        slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
+        q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]
+        p = np.column_stack([np.interp(t - latency_s, t, p[:, i]) for i in range(3)])
     R0 = quat_to_matrix(q[0])
     yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
     q_nav = quat_multiply(quat_exp([0.0, 0.0, -yaw0]), q)
-    p = df[_TRUTH_P].to_numpy(float)
     c, s = np.cos(yaw0), np.sin(yaw0)
     Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     return q_nav, (p - p[0]) @ Rz_inv.T
 
 
-def evaluate(df, out, att: AttitudeResult) -> dict:
+def evaluate(df, out, att: AttitudeResult, *, latency_s: float | None = None) -> dict:
     """Errors against the truth columns: tilt RMS/max (deg), position RMS (m), 2σ shares, NEES.
 
-    Samples whose truth quaternion the decoder renormalised (``df.attrs["truth_renormalised"]``,
-    upstream interpolation across q → −q) are left out. ``within_2sigma["tilt"]`` is the share of
+    The truth is taken at t − τ, τ the sensor's latency behind the robot's clock
+    (:func:`truth_latency` of this record unless ``latency_s`` is given; reported as
+    ``truth_latency_s``). Samples whose truth quaternion the decoder renormalised
+    (``df.attrs["truth_renormalised"]``, upstream interpolation across q → −q) are left out.
+    ``within_2sigma["tilt"]`` is the share of
     the two horizontal tilt components inside ±2σ of their own σ (95.4 % if the σ is honest).
     """
     from .attitude import tilt_error
 
-    q_nav, p_nav = truth_in_nav_frame(df)
-    ok = np.ones(len(df), bool)
-    bad = df.attrs.get("truth_renormalised", [])
-    if len(bad):
-        ok &= ~np.isin(np.asarray(df.attrs["line"]), bad)
+    latency = truth_latency(df) if latency_s is None else latency_s
+    q_nav, p_nav = truth_in_nav_frame(df, latency)
+    ok = _truth_ok(df)
     e_tilt = tilt_error(att.q, q_nav)[ok]
     c = att.tilt_cov()[ok]
     s_tilt = np.sqrt(np.stack([c[:, 0, 0], c[:, 1, 1]], axis=1))
@@ -285,6 +326,7 @@ def evaluate(df, out, att: AttitudeResult) -> dict:
         "tilt_nees": float(np.mean(np.einsum("ni,nij,nj->n", e_tilt, np.linalg.inv(c), e_tilt))),
         "position_nees": np.mean((e_pos / s_pos) ** 2, axis=0).tolist(),
         "samples_evaluated": int(ok.sum()),
+        "truth_latency_s": latency,
     }
 
 

@@ -1,0 +1,220 @@
+"""Calibration against a reference motion: gyro scale and mounting, accelerometer at rest poses.
+
+The thesis names the calibration of deterministic errors as future work (chapter 6). With a
+robot's pose as the reference, three error sources can be measured on real recordings:
+
+* **Gyro scale and mounting** (:func:`gyro_against_reference`). Over short windows the robot's
+  rotation increment in tool axes, Δθ_ref = Log(R(t₀)ᵀ R(t₁)), is regressed on the gyro's
+  integrated rate, Δθ_ref ≈ A Σ ω_k Δt_k − b T, one linear least-squares problem per axis
+  (the thesis's error model eq. 3.3 for the gyro, with T = A⁻¹). A = C·S (polar decomposition:
+  C a rotation, the mounting misalignment; S symmetric, the scale factors on its diagonal).
+* **Sensor-to-robot latency** (:func:`imulib.navigation.truth_latency`), applied first.
+* **Accelerometer bias, scale, misalignment** (:func:`rest_poses`): the robot stops in many
+  orientations; each stop's mean specific force and the robot's orientation give known-attitude
+  pairs for :func:`imulib.calibration.known_attitude` (twelve parameters, T including the
+  mounting) or, without the robot, :func:`imulib.calibration.multi_position` (nine).
+
+Standard errors: σ̂²(XᵀX)⁻¹ of ordinary least squares (Seber & Wild 1989, ch. 2); windows do not
+overlap, so their errors are treated as independent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import polar
+
+from .navigation import _GYRO, _TRUTH_Q, _truth_ok, detect_still, truth_in_nav_frame
+
+__all__ = [
+    "GyroCalibration", "gyro_against_reference", "specific_force_windows", "rest_poses",
+    "rotation_angles_deg",
+]  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class GyroCalibration:
+    """Result of :func:`gyro_against_reference`.
+
+    Attributes
+    ----------
+    A : (3, 3) ndarray
+        Δθ_ref ≈ A ∫ω dt − b T; apply as ω_corrected = A ω − b.
+    A_se : (3, 3) ndarray
+    bias : (3,) ndarray
+        rad/s (in reference axes).
+    bias_se : (3,) ndarray
+    scale : (3,) ndarray
+        Diagonal of S (A = C S): the factor the gyro's reading must be multiplied by.
+    mounting : (3, 3) ndarray
+        C, the rotation from the sensor axes to the reference axes.
+    residual_rms : float
+        RMS of the regression residuals, rad (per window and axis).
+    n_windows : int
+    """
+
+    A: np.ndarray
+    A_se: np.ndarray
+    bias: np.ndarray
+    bias_se: np.ndarray
+    scale: np.ndarray
+    mounting: np.ndarray
+    residual_rms: float
+    n_windows: int
+
+    def correct(self, gyro_rads) -> np.ndarray:
+        """ω_corrected = A ω − b, (N, 3)."""
+        return np.asarray(gyro_rads, float) @ self.A.T - self.bias
+
+
+def rotation_angles_deg(R) -> np.ndarray:
+    """Small-angle rotation vector of a rotation matrix, degrees (x, y, z)."""
+    from scipy.spatial.transform import Rotation
+
+    return np.degrees(Rotation.from_matrix(R).as_rotvec())
+
+
+def _gyro_windows(df, latency_s, window_s, min_rate):
+    """Rows [∫ω dt, −T] and targets Δθ_ref of the non-overlapping rotating windows of a record."""
+    from scipy.spatial.transform import Rotation
+
+    t = df["t_s"].to_numpy(float)
+    w = df[_GYRO].to_numpy(float)
+    q_nav, _ = truth_in_nav_frame(df, latency_s)
+    R = Rotation.from_quat(q_nav[:, [1, 2, 3, 0]])
+    ok = _truth_ok(df)
+    rows_x, rows_y = [], []
+    edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))
+    for i0, i1 in zip(edges[:-1], edges[1:], strict=True):
+        if i1 - i0 < 3 or not ok[i0 : i1 + 1].all():
+            continue
+        dtheta = (R[i0].inv() * R[i1]).as_rotvec()
+        T = t[i1] - t[i0]
+        if np.linalg.norm(dtheta) / T < min_rate:
+            continue
+        integral = np.sum(w[i0:i1] * np.diff(t[i0 : i1 + 1])[:, None], axis=0)
+        rows_x.append(np.concatenate([integral, [-T]]))
+        rows_y.append(dtheta)
+    return np.array(rows_x).reshape(-1, 4), np.array(rows_y).reshape(-1, 3)
+
+
+def gyro_against_reference(
+    records, latency_s=0.0, *, window_s: float = 0.1, min_rate: float = 0.05
+) -> GyroCalibration:
+    """Fit the gyro's scale, mounting and bias against the robot's rotation (module docstring).
+
+    Parameters
+    ----------
+    records : DataFrame or list of DataFrame
+        Robot-mat recordings of one board (``t_s``, ``g*_rads``, ``truth_q*``), pooled.
+    latency_s : float or list of float
+        Sensor latency behind the robot clock per record
+        (:func:`imulib.navigation.truth_latency`).
+    window_s : float
+        Window length, s (non-overlapping windows, short enough that rotation increments
+        nearly commute: at 90 °/s a 0.1 s window turns 9°).
+    min_rate : float
+        Windows whose reference rotation is slower than this (rad/s) are left out.
+
+    Returns
+    -------
+    GyroCalibration
+    """
+    records = [records] if hasattr(records, "columns") else list(records)
+    latencies = np.broadcast_to(np.asarray(latency_s, float), (len(records),))
+    parts = [
+        _gyro_windows(d, lat, window_s, min_rate) for d, lat in zip(records, latencies, strict=True)
+    ]
+    X = np.concatenate([p[0] for p in parts])
+    Y = np.concatenate([p[1] for p in parts])
+    if len(X) < 20:
+        raise ValueError(f"only {len(X)} rotating windows: too little rotation to calibrate")
+    coef, *_ = np.linalg.lstsq(X, Y, rcond=None)  # (4, 3): column j fits axis j
+    resid = Y - X @ coef
+    dof = len(X) - 4
+    se = np.sqrt(np.outer(np.diag(np.linalg.inv(X.T @ X)), np.sum(resid**2, axis=0) / dof))
+    A, b = coef[:3].T, coef[3]
+    C, S = polar(A)  # A = C S: C a rotation (mounting), S symmetric (scale on its diagonal)
+    return GyroCalibration(
+        A=A, A_se=se[:3].T, bias=b, bias_se=se[3], scale=np.diag(S).copy(), mounting=C,
+        residual_rms=float(np.sqrt(np.mean(resid**2))), n_windows=len(X),
+    )  # fmt: skip
+
+
+def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2):
+    """Window means of the accelerometer and of the robot's specific force in tool axes.
+
+    The reference specific force is f_ref = R_refᵀ (a_ref + [0, 0, g]), a_ref the robot's
+    acceleration from its positions (second differences of the window-mean positions). It
+    gives the known-attitude pairs of :func:`imulib.calibration.known_attitude` on the whole
+    path, not only at the stops.
+
+    Returns
+    -------
+    measured, reference : (n, 3) ndarray
+        m/s², tool axes.
+    rate : (n,) ndarray
+        Mean gyro norm of each window, rad/s (to select quasi-static windows).
+    """
+    from .attitude import quat_to_matrix
+    from .sensors import STANDARD_GRAVITY_MPS2
+
+    t = df["t_s"].to_numpy(float)
+    f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
+    w = np.linalg.norm(df[_GYRO].to_numpy(float), axis=1)
+    q_nav, p_nav = truth_in_nav_frame(df, latency_s)
+    ok = _truth_ok(df)
+    edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))
+    idx = [(i0, i1) for i0, i1 in zip(edges[:-1], edges[1:], strict=True) if i1 - i0 >= 3]
+    tm = np.array([t[i0:i1].mean() for i0, i1 in idx])
+    pm = np.array([p_nav[i0:i1].mean(axis=0) for i0, i1 in idx])
+    acc = np.zeros_like(pm)
+    acc[1:-1] = (
+        2
+        * (
+            (pm[2:] - pm[1:-1]) / (tm[2:] - tm[1:-1])[:, None]
+            - (pm[1:-1] - pm[:-2]) / (tm[1:-1] - tm[:-2])[:, None]
+        )
+        / (tm[2:] - tm[:-2])[:, None]
+    )
+    measured, reference, rate = [], [], []
+    for j, (i0, i1) in enumerate(idx[1:-1], start=1):
+        if not ok[i0:i1].all():
+            continue
+        Rm = quat_to_matrix(q_nav[(i0 + i1) // 2])
+        measured.append(f[i0:i1].mean(axis=0))
+        reference.append(Rm.T @ (acc[j] + [0.0, 0.0, STANDARD_GRAVITY_MPS2]))
+        rate.append(w[i0:i1].mean())
+    return np.array(measured), np.array(reference), np.array(rate)
+
+
+def rest_poses(df, *, min_duration_s: float = 0.5, **still_options):
+    """The robot's stops: mean specific force and reference specific force per stop.
+
+    Returns
+    -------
+    measured : (n, 3) ndarray
+        Mean accelerometer reading of each stop, m/s², sensor (tool) axes.
+    reference : (n, 3) ndarray
+        R_refᵀ [0, 0, g] at the stop: what an ideal, ideally mounted accelerometer reads.
+    spans : list of (t_start, t_end)
+    """
+    from .attitude import quat_to_matrix
+    from .sensors import STANDARD_GRAVITY_MPS2
+
+    t = df["t_s"].to_numpy(float)
+    f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
+    still = detect_still(t, df[_GYRO].to_numpy(float), f, **still_options)
+    still &= _truth_ok(df)
+    q = df[_TRUTH_Q].to_numpy(float)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(int), [0]])))
+    measured, reference, spans = [], [], []
+    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
+        if t[i1 - 1] - t[i0] < min_duration_s:
+            continue
+        measured.append(f[i0:i1].mean(axis=0))
+        R = quat_to_matrix(q[(i0 + i1) // 2])
+        reference.append(R.T @ [0.0, 0.0, STANDARD_GRAVITY_MPS2])
+        spans.append((float(t[i0]), float(t[i1 - 1])))
+    return np.array(measured).reshape(-1, 3), np.array(reference).reshape(-1, 3), spans
