@@ -14,7 +14,8 @@ Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself sa
 0 with a small variance. Position is never measured, so its σ keeps growing between stops.
 
 The loop is written out here (one step at a time) rather than calling
-:func:`imulib.kalman.run`, whose models have one fixed Δt.
+:func:`imulib.kalman.run`, whose models have one fixed Δt; F and Q per step are the closed
+forms of :func:`imulib.models.constant_acceleration`, vectorised (:func:`wiener_steps`).
 
 References
 ----------
@@ -31,11 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attitude import AttitudeResult, quat_to_matrix
-from .models import constant_acceleration
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "nav_acceleration", "detect_still", "wiener_position",
+    "wiener_steps",
     "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
@@ -157,15 +158,15 @@ def wiener_position(
     rest = t < t[0] + rest_s
     a = a - a[rest].mean(axis=0)
     xs, stds, nis = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
+    F, Q = wiener_steps(np.diff(t), jerk_psd)
     x = np.zeros(9)
     x[2::3] = a[0]
     P = np.diag([1e-6, 1e-6, accel_noise**2] * 3)
     rows = np.eye(9)
     for k in range(n):
-        if k:  # F and Q for this sample's own interval (thesis eqs. 4.29, 4.31)
-            model = constant_acceleration(t[k] - t[k - 1], jerk_psd, 1.0, axes=3)
-            x = model.F @ x
-            P = model.F @ P @ model.F.T + model.Q
+        if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
+            x = (F[k - 1] @ x.reshape(3, 3).T).T.ravel()
+            P = _blocks(F[k - 1]) @ P @ _blocks(F[k - 1]).T + _blocks(Q[k - 1])
         # attitude and accelerometer scale errors leak gravity into every axis
         r = accel_noise**2 + g**2 * (tilt_var[k] + scale_std**2)
         for axis in range(3):
@@ -175,6 +176,34 @@ def wiener_position(
         xs[k] = x.reshape(3, 3)
         stds[k] = np.sqrt(np.diag(P)).reshape(3, 3)
     return PositionResult(t_s=t, x=xs, std=stds, zupt=still, nis=nis)
+
+
+def wiener_steps(dt, jerk_psd: float):
+    """F and Q of the per-axis constant-acceleration model for each interval in ``dt``.
+
+    The closed forms of :func:`imulib.models.constant_acceleration` (``q_form="continuous"``,
+    thesis eqs. 4.29 and 4.31), vectorised over the steps of an irregular record; the tests
+    check them against that function step by step.
+
+    Returns
+    -------
+    F, Q : (len(dt), 3, 3) ndarray
+    """
+    d = np.asarray(dt, float)[:, None, None]
+    one, zero = np.ones_like(d), np.zeros_like(d)
+    F = np.block([[one, d, d**2 / 2], [zero, one, d], [zero, zero, one]])
+    Q = jerk_psd * np.block(
+        [[d**5 / 20, d**4 / 8, d**3 / 6], [d**4 / 8, d**3 / 3, d**2 / 2], [d**3 / 6, d**2 / 2, d]]
+    )
+    return F, Q
+
+
+def _blocks(block):
+    """Three copies of a per-axis 3×3 block on the diagonal (state x, vx, ax, y, …)."""
+    out = np.zeros((9, 9))
+    for i in range(3):
+        out[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
+    return out
 
 
 def _scalar_update(x, P, h, z, r):
