@@ -208,7 +208,7 @@ def attitude_ekf(
     gyro_rads,
     accel_mps2,
     *,
-    gyro_noise: float = 0.02,
+    gyro_noise: float = 0.1,
     bias_walk: float = 1e-4,
     accel_noise: float = 2.0,
     tilt0_std: float = np.deg2rad(2.0),
