@@ -34,6 +34,7 @@ Control*, Springer 2014, ch. 6. D. Pınar, MSc thesis, Başkent University 2017,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,22 +168,54 @@ class AttitudeResult:
         return np.sqrt(P_nav[:, 2, 2])
 
 
+def _qmul(p, q):
+    """Hamilton product of two single quaternions (the per-sample fast path)."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.array(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+def _qexp(v):
+    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5
+    return np.array([math.cos(0.5 * angle), k * v[0], k * v[1], k * v[2]])
+
+
+def _rotmat(q):
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk):
-    """One propagation step: quaternion, bias, error covariance (module docstring)."""
-    rot = (omega - b) * dt
-    dq = quat_exp(rot)
-    R_step = quat_to_matrix(dq)
+    """One propagation step: quaternion, bias, error covariance (module docstring).
+
+    Returns q, b, P, F, Q.
+    """
+    dq = _qexp((omega - b) * dt)
     F = np.eye(6)
-    F[:3, :3] = R_step.T
-    F[:3, 3:] = -np.eye(3) * dt
+    F[:3, :3] = _rotmat(dq).T
+    F[:3, 3:] = -dt * np.eye(3)
     Q = np.diag([gyro_noise**2 * dt] * 3 + [bias_walk**2 * dt] * 3)
-    q = quat_multiply(q, dq)
+    q = _qmul(q, dq)
     return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
 
 
 def accel_model(q, g):
-    """h(q) and its Jacobian H with respect to the error state."""
-    h = quat_to_matrix(q).T @ np.array([0.0, 0.0, g])
+    """h(q) = R(q)ᵀ [0, 0, g] and its Jacobian H = [[h]×, 0] with respect to the error state."""
+    h = g * _rotmat(q)[2]  # R^T e_z = third row of R
     H = np.zeros((3, 6))
     H[:, :3] = skew(h)
     return h, H
@@ -191,16 +224,17 @@ def accel_model(q, g):
 def update(q, b, P, f, accel_noise, g):
     """One accelerometer update (module docstring); returns q, b, P, NIS."""
     h, H = accel_model(q, g)
-    var = accel_noise**2 + (np.linalg.norm(f) - g) ** 2
-    Ra = np.eye(3) * var
-    S = H @ P @ H.T + Ra
+    var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
+    HP = H @ P
+    S = HP @ H.T + var * np.eye(3)
+    S_inv = np.linalg.inv(S)
+    K = HP.T @ S_inv
     nu = f - h
-    K = np.linalg.solve(S, H @ P).T
     dx = K @ nu
-    q = quat_multiply(q, quat_exp(dx[:3]))
+    q = _qmul(q, _qexp(dx[:3]))
     IKH = np.eye(6) - K @ H
-    P = IKH @ P @ IKH.T + K @ Ra @ K.T
-    return q / np.linalg.norm(q), b + dx[3:], P, float(nu @ np.linalg.solve(S, nu))
+    P = IKH @ P @ IKH.T + var * (K @ K.T)
+    return q / np.linalg.norm(q), b + dx[3:], P, float(nu @ S_inv @ nu)
 
 
 def attitude_ekf(
@@ -208,7 +242,7 @@ def attitude_ekf(
     gyro_rads,
     accel_mps2,
     *,
-    gyro_noise: float = 0.1,
+    gyro_noise: float = 0.04,
     bias_walk: float = 1e-4,
     accel_noise: float = 2.0,
     tilt0_std: float = np.deg2rad(2.0),

@@ -31,7 +31,7 @@ def test_pure_rotation_at_constant_rate_matches_the_closed_form():
     assert abs(res.q[-1] @ expected) == pytest.approx(1.0, abs=1e-10)
     # heading is unobservable: its sigma grows like sigma_g sqrt(t) (random walk)
     hs = res.heading_std()
-    assert hs[-1] == pytest.approx(0.1 * np.sqrt(t[-1]), rel=0.02)
+    assert hs[-1] == pytest.approx(0.04 * np.sqrt(t[-1]), rel=0.02)
 
 
 @pytest.mark.parametrize("roll_deg", [10.0, -35.0, 80.0])
