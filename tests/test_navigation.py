@@ -1,0 +1,77 @@
+"""Gravity removal, the per-step Wiener model, ZUPT detection, calibration against a reference."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from imulib import attitude, datasets, models, navigation
+from imulib.reference_calibration import gyro_against_reference
+from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
+
+
+@pytest.mark.parametrize("dt", [0.0024, 0.01, 0.0657])
+def test_wiener_steps_equal_models_constant_acceleration(dt):
+    # Thesis eqs. 4.29 and 4.31 (continuous form), as imulib.models builds them.
+    F, Q = navigation.wiener_steps([dt], 0.7)
+    m = models.constant_acceleration(dt, 0.7, 1.0, axes=1)
+    np.testing.assert_allclose(F[0], m.F, rtol=1e-14)
+    np.testing.assert_allclose(Q[0], m.Q, rtol=1e-12, atol=1e-30)
+
+
+def test_constant_acceleration_is_integrated_exactly_with_irregular_steps():
+    # Closed form x = a t^2 / 2 for a noise-free constant acceleration after a rest lead-in.
+    rng = np.random.default_rng(5)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.002, 0.04, 800))])
+    a = np.where(t[:, None] > 1.0, [0.2, -0.1, 0.05], 0.0)
+    res = navigation.wiener_position(t, a, jerk_psd=1e-6, accel_noise=1e-4, scale_std=0.0, g=G)
+    moving = t - 1.0
+    expected = 0.5 * np.array([0.2, -0.1, 0.05]) * moving[-1] ** 2
+    np.testing.assert_allclose(res.position[-1], expected, rtol=0.01)
+    assert (np.diff(res.position_std[200:, 0]) > 0).all()  # position is never measured
+
+
+def test_nav_acceleration_removes_gravity_at_any_attitude():
+    q = attitude.quat_exp([[0.3, -0.5, 1.1], [0.0, 0.0, 0.0]])
+    f = np.einsum("nji,j->ni", attitude.quat_to_matrix(q), [0.0, 0.0, G])  # R^T g
+    att = attitude.AttitudeResult(
+        t_s=np.zeros(2), q=q, bias=np.zeros((2, 3)), P=np.zeros((2, 6, 6)), nis=np.zeros(2)
+    )
+    np.testing.assert_allclose(navigation.nav_acceleration(att, f), 0.0, atol=1e-12)
+
+
+def test_detect_still_uses_time_windows():
+    t = np.concatenate([np.arange(0, 1, 0.01), 1.0 + np.arange(0, 1, 0.05)])
+    w = np.zeros((t.size, 3))
+    w[(t > 0.5) & (t < 0.6)] = [0.0, 0.0, 0.5]
+    f = np.tile([0.0, 0.0, G], (t.size, 1))
+    still = navigation.detect_still(t, w, f, window_s=0.3)
+    assert not still[(t > 0.4) & (t < 0.7)].any()  # within half a window of the motion
+    assert still[t > 0.8].all() and still[t < 0.3].all()
+
+
+def test_gyro_calibration_recovers_a_known_scale_and_mounting():
+    # Simulate: the gyro reads S^-1 C^T omega_tool, and the reference is the true rotation.
+    rng = np.random.default_rng(7)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.02, 4000))])
+    omega = np.column_stack([np.sin(0.7 * t), np.cos(0.5 * t), 0.6 * np.sin(0.3 * t + 1)])
+    C = attitude.quat_to_matrix(attitude.quat_exp([0.01, -0.02, 0.06]))
+    S = np.diag([1.14, 1.16, 1.10])
+    gyro = omega @ np.linalg.inv(C @ S).T
+    q = np.empty((t.size, 4))
+    q[0] = [1, 0, 0, 0]
+    for k in range(1, t.size):
+        q[k] = attitude.quat_multiply(q[k - 1], attitude.quat_exp(omega[k - 1] * (t[k] - t[k - 1])))
+    df = pd.DataFrame({"t_s": t, **{f"g{a}_rads": gyro[:, i] for i, a in enumerate("xyz")},
+                       **{f"truth_q{c}": q[:, i] for i, c in enumerate("wxyz")},
+                       **{f"truth_{a}_m": np.zeros(t.size) for a in "xyz"}})  # fmt: skip
+    df.attrs["line"] = np.arange(1, t.size + 1)
+    cal = gyro_against_reference(df, window_s=0.1)
+    np.testing.assert_allclose(cal.scale, np.diag(S), atol=2e-3)
+    np.testing.assert_allclose(cal.mounting, C, atol=2e-3)
+    np.testing.assert_allclose(cal.bias, 0.0, atol=1e-3)
+
+
+def test_truth_latency_of_the_robot_files_is_about_95_ms():
+    # Chapter 6: 85-105 ms on all 14 files (cross-correlation of angular speeds).
+    df = datasets.load("robot-mpu9150-path1")
+    assert 0.07 <= navigation.truth_latency(df) <= 0.12
