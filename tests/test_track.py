@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 import imulib
+import imulib.attitude
 from imulib import datasets
 from imulib.navigation import TRACK_COLUMNS
 
@@ -78,3 +79,28 @@ def test_kalman_says_when_the_model_does_not_fit(tmp_path):
 def test_kalman_help_names_real_sensors():
     r = _run("kalman", "--help")
     assert "LSM303D-gyro" not in r.stdout and "L3GD20H-gyro" in r.stdout
+
+
+def test_track_a_csv_without_truth(tmp_path):
+    # Any log with the SI columns works; without truth columns the JSON has no error keys.
+    df = datasets.load("minimu9v5-rotation")
+    csv = tmp_path / "in.csv"
+    df[["t_s", "ax_mps2", "ay_mps2", "az_mps2", "gx_rads", "gy_rads", "gz_rads"]].to_csv(
+        csv, index=False
+    )
+    r = _run("track", csv, "--csv", tmp_path / "out.csv", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["n"] == len(df) and "tilt_rms_deg" not in summary
+    out = pd.read_csv(tmp_path / "out.csv")
+    # The board is turned over by hand at 14-17 s: the estimated "up" axis ends reversed.
+    R_end = imulib.attitude.quat_to_matrix(out[["qw", "qx", "qy", "qz"]].to_numpy()[-1])
+    R_start = imulib.attitude.quat_to_matrix(out[["qw", "qx", "qy", "qz"]].to_numpy()[0])
+    assert R_end[2] @ R_start[2] < -0.9
+
+
+def test_track_missing_gyro_columns_is_an_error(tmp_path):
+    csv = tmp_path / "in.csv"
+    pd.DataFrame({"t_s": [0.0, 0.01], "ax_mps2": [0.0, 0.0]}).to_csv(csv, index=False)
+    r = _run("track", csv, "--csv", tmp_path / "out.csv")
+    assert r.returncode == 1 and "gx_rads" in r.stderr
