@@ -47,6 +47,7 @@ def _add_input_options(p, *, rate_required=False):
                    help="sample rate in Hz (needed for logs without timestamps)")  # fmt: skip
     p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
     p.add_argument("--lenient", action="store_true", help="skip bad lines and report them")
+    p.add_argument("--sensor", help="board of a robot-mat file: LSM9DS0, MPU6050RM3100, …")
     for role in _SENSOR_OPTIONS:
         example = {"accel": "LSM303D-accel", "gyro": "L3GD20H-gyro", "mag": "LSM303D-mag"}[role]
         p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. {example}")
@@ -75,6 +76,12 @@ def _read_input(path, args) -> pd.DataFrame:
         df = pd.read_csv(path)
         df.attrs["skipped"] = []
         return df
+    if fmt == "robot-mat":
+        if not args.sensor:
+            raise CliError(
+                f"{path}: robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
+            )
+        return read_log(path, fmt, sensor=args.sensor, rate_hz=args.rate, strict=not args.lenient)
     columns = args.columns.split(",") if args.columns else None
     return read_log(
         path, fmt, rate_hz=args.rate, strict=not args.lenient, columns=columns,
@@ -327,14 +334,7 @@ def _cmd_kalman(args):
 def _cmd_track(args):
     from . import navigation
 
-    if args.format == "robot-mat":
-        if not args.sensor:
-            raise CliError(
-                "robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
-            )
-        df = read_log(args.file, "robot-mat", sensor=args.sensor, strict=not args.lenient)
-    else:
-        df = _read_input(args.file, args)
+    df = _read_input(args.file, args)
     _report_skipped(df, args.quiet)
     summary = navigation.track_command(
         df, csv=args.csv, png=args.output, title=Path(args.file).name
@@ -442,7 +442,6 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("track", help="attitude + position tracker (chapter 6) on accel+gyro")
     p.add_argument("file")
     _add_input_options(p)
-    p.add_argument("--sensor", help="board of a robot-mat file, e.g. LSM9DS0")
     p.add_argument("--csv", required=True, help="CSV of orientation, position and their σ")
     p.add_argument("-o", "--output", help="PNG of tilt σ and position with ±2σ")
     p.set_defaults(func=_cmd_track)
