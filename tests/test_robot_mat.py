@@ -89,8 +89,9 @@ def test_dropped_packet_strict_names_sample_and_field():
 
 
 def test_nan_in_a_truth_column_and_backwards_time(tmp_path):
-    mat = loadmat(_path("MPU9150", 1))
-    mat = {k: v for k, v in mat.items() if not k.startswith("__") and k != "None"}
+    names = ["MATLABtime", "SENSacc", "SENSgyro", "SENSmag", "ABBposition", "ABBquaternion"]
+    mat = loadmat(_path("MPU9150", 1), variable_names=names)
+    mat = {k: v for k, v in mat.items() if not k.startswith("__")}
     mat["ABBposition"] = mat["ABBposition"].copy()
     mat["ABBposition"][1, 10] = np.nan  # sample 10
     mat["MATLABtime"] = mat["MATLABtime"].copy()
