@@ -9,10 +9,12 @@ robot's pose as the reference, three error sources can be measured on real recor
   (the thesis's error model eq. 3.3 for the gyro, with T = A⁻¹). A = C·S (polar decomposition:
   C a rotation, the mounting misalignment; S symmetric, the scale factors on its diagonal).
 * **Sensor-to-robot latency** (:func:`imulib.navigation.truth_latency`), applied first.
-* **Accelerometer bias, scale, misalignment** (:func:`rest_poses`): the robot stops in many
-  orientations; each stop's mean specific force and the robot's orientation give known-attitude
-  pairs for :func:`imulib.calibration.known_attitude` (twelve parameters, T including the
-  mounting) or, without the robot, :func:`imulib.calibration.multi_position` (nine).
+* **Accelerometer bias, scale, misalignment** (:func:`specific_force_windows`): over short
+  windows the robot's specific force in tool axes is known from its orientation and its
+  positions; with the window means of the accelerometer these are known-attitude pairs for
+  :func:`imulib.calibration.known_attitude` (twelve parameters, T including the mounting) or,
+  for the quasi-static windows and without the robot, :func:`imulib.calibration.multi_position`
+  (nine).
 
 Standard errors: σ̂²(XᵀX)⁻¹ of ordinary least squares (Seber & Wild 1989, ch. 2); windows do not
 overlap, so their errors are treated as independent.
@@ -25,11 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import polar
 
-from .navigation import _GYRO, _TRUTH_Q, _truth_ok, detect_still, truth_in_nav_frame
+from .navigation import _GYRO, _truth_ok, truth_in_nav_frame
 
 __all__ = [
-    "GyroCalibration", "gyro_against_reference", "specific_force_windows", "rest_poses",
-    "rotation_angles_deg",
+    "GyroCalibration", "gyro_against_reference", "specific_force_windows", "rotation_angles_deg",
 ]  # fmt: skip
 
 
@@ -187,34 +188,3 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
         reference.append(Rm.T @ (acc[j] + [0.0, 0.0, STANDARD_GRAVITY_MPS2]))
         rate.append(w[i0:i1].mean())
     return np.array(measured), np.array(reference), np.array(rate)
-
-
-def rest_poses(df, *, min_duration_s: float = 0.5, **still_options):
-    """The robot's stops: mean specific force and reference specific force per stop.
-
-    Returns
-    -------
-    measured : (n, 3) ndarray
-        Mean accelerometer reading of each stop, m/s², sensor (tool) axes.
-    reference : (n, 3) ndarray
-        R_refᵀ [0, 0, g] at the stop: what an ideal, ideally mounted accelerometer reads.
-    spans : list of (t_start, t_end)
-    """
-    from .attitude import quat_to_matrix
-    from .sensors import STANDARD_GRAVITY_MPS2
-
-    t = df["t_s"].to_numpy(float)
-    f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
-    still = detect_still(t, df[_GYRO].to_numpy(float), f, **still_options)
-    still &= _truth_ok(df)
-    q = df[_TRUTH_Q].to_numpy(float)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(int), [0]])))
-    measured, reference, spans = [], [], []
-    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
-        if t[i1 - 1] - t[i0] < min_duration_s:
-            continue
-        measured.append(f[i0:i1].mean(axis=0))
-        R = quat_to_matrix(q[(i0 + i1) // 2])
-        reference.append(R.T @ [0.0, 0.0, STANDARD_GRAVITY_MPS2])
-        spans.append((float(t[i0]), float(t[i1 - 1])))
-    return np.array(measured).reshape(-1, 3), np.array(reference).reshape(-1, 3), spans
