@@ -406,12 +406,10 @@ def track_command(df, *, csv=None, png=None, title="") -> dict:
 
 
 def _plot_track(out, truth_df, path, title):
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(4, 1, figsize=(7, 7), sharex=True)
+    fig = Figure(figsize=(7, 7))
+    axes = fig.subplots(4, 1, sharex=True)
     t = out["t_s"].to_numpy()
     axes[0].plot(t, out["tilt_std_deg"], label="tilt σ")
     axes[0].set_ylabel("tilt σ [deg]")
@@ -429,4 +427,3 @@ def _plot_track(out, truth_df, path, title):
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     fig.savefig(path, metadata={"Software": None})
-    plt.close(fig)
