@@ -621,11 +621,17 @@ def _cmd_kalman(args):
 def _cmd_track(args):
     from . import navigation
 
+    out = _check_outputs(args, [args.file], output=(args.output, FIGURE_FORMATS),
+                         csv=(args.csv, (".csv",)))  # fmt: skip
     df = _read_input(args.file, args)
-    _report_skipped(df, args.quiet)
-    summary = navigation.track_command(
-        df, csv=args.csv, png=args.output, title=Path(args.file).name
+    sampling = _report_input(df, args)
+    summary, table, figure = navigation.track_command(
+        df, plot=out["output"] is not None, title=Path(args.file).name
     )
+    summary["sampling"] = sampling
+    _write_csv(table, out["csv"], index=False)
+    if figure is not None:
+        _save(figure, out["output"])
     if not summary["attitude_nis"]["fits"]:
         print(f"imulib: {summary['attitude_nis']['verdict']}", file=sys.stderr)
     if args.json:

@@ -383,11 +383,20 @@ def nis_verdict(nis_values, dof: int, *, alpha: float = 0.05) -> dict:
     return {"mean_nis": mean, "nis_bounds": [lo, hi], "fits": fits, "verdict": verdict}
 
 
-def track_command(df, *, csv=None, png=None, title="") -> dict:
-    """What ``imulib track`` does: run :func:`track`, write the CSV/PNG, return the summary."""
+def track_command(df, *, plot=False, title=""):
+    """What ``imulib track`` computes: :func:`track`, its summary and, optionally, its figure.
+
+    Returns
+    -------
+    summary : dict
+        Length, time steps, ZUPT share, the attitude NIS verdict and, when the truth columns
+        are present, the errors against the truth (:func:`evaluate`).
+    table : pandas.DataFrame
+        The CSV columns of ``imulib track`` (see :func:`track`).
+    figure : matplotlib.figure.Figure or None
+        Tilt σ and position with ±2σ (and the robot's), if ``plot``.
+    """
     out, att, pos = track(df)
-    if csv:
-        out.to_csv(csv, index=False, float_format="%.9g")
     summary = {"n": len(out), "duration_s": float(out["t_s"].iloc[-1] - out["t_s"].iloc[0])}
     dt = np.diff(out["t_s"].to_numpy())
     summary["dt_s"] = {
@@ -400,12 +409,11 @@ def track_command(df, *, csv=None, png=None, title="") -> dict:
     has_truth = all(c in df.columns for c in (*_TRUTH_Q, *_TRUTH_P))
     if has_truth:
         summary.update(evaluate(df, out, att))
-    if png:
-        _plot_track(out, df if has_truth else None, png, title)
-    return summary
+    figure = _plot_track(out, df if has_truth else None, title) if plot else None
+    return summary, out, figure
 
 
-def _plot_track(out, truth_df, path, title):
+def _plot_track(out, truth_df, title):
     from matplotlib.figure import Figure  # no pyplot: no global backend or figure state
 
     fig = Figure(figsize=(7, 7))
@@ -426,4 +434,4 @@ def _plot_track(out, truth_df, path, title):
     axes[0].set_title(title)
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, metadata={"Software": None})
+    return fig

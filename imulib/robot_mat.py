@@ -43,9 +43,10 @@ import numpy as np
 import pandas as pd
 
 from .logs import LogFormatError
-from .sensors import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
+from .sampling import describe_sampling
+from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 
-__all__ = ["SENSORS", "AXES", "GAP_FACTOR", "read_robot_mat"]
+__all__ = ["SENSORS", "AXES", "read_robot_mat"]
 
 #: Boards of the data set and the unit their ``SENSgyro`` is stored in.
 SENSORS = {
@@ -75,9 +76,6 @@ AXES = {
     },
 }
 AXES["MPU6500RM3100"] = AXES["MPU6050RM3100"]
-
-#: An interval longer than this many median intervals is reported as a gap.
-GAP_FACTOR = 1.5
 
 _VARIABLES = ("MATLABtime", "SENSacc", "SENSgyro", "SENSmag", "ABBposition", "ABBquaternion")
 _OPTIONAL = ("ABBtime",)
@@ -226,11 +224,10 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         raise ValueError(f"{path}: no valid samples")
 
     dt = np.diff(df["t_s"].to_numpy())
-    nominal = 1.0 / rate_hz if rate_hz else float(np.median(dt))
-    gaps = [
-        {"line": int(line[i + 1]), "dt_s": float(dt[i])}
-        for i in np.flatnonzero(dt > GAP_FACTOR * nominal)
-    ]
+    try:  # the one description of a record's sampling, as for every read_log format
+        sampling = describe_sampling(df["t_s"].to_numpy(), rate_hz=rate_hz, line=line)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
     df.attrs.update(
         path=path,
         format="robot-mat",
@@ -240,10 +237,11 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         truth_renormalised=[int(line[i]) for i in short],
         line=line,
         skipped=[{"line": n, "field": f, "reason": r} for n, f, r in bad],
-        gaps=gaps,
-        wraps=[],
+        sampling=sampling,
+        gaps=sampling.gaps,
+        wraps=sampling.wraps,
         intervals_s=(float(dt.min()), float(np.median(dt)), float(dt.max())),
-        rate_hz=rate_hz,
+        rate_hz=sampling.nominal_rate_hz,
         sensors={"board": sensor, "gyro_unit_in_file": SENSORS[sensor]},
     )
     return df

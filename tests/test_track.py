@@ -69,7 +69,7 @@ def test_kalman_says_when_the_model_does_not_fit(tmp_path):
     csv = tmp_path / "a.csv"
     df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
     df[["t_s", "ax_mps2"]].to_csv(csv, index=False)
-    r = _run("kalman", csv, "--column", "ax_mps2", "--r", "1e-6", "--rate", "100", "--json")
+    r = _run("kalman", csv, "--column", "ax_mps2", "--r", "1e-6", "--json")  # time from t_s
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     assert summary["model_fits"] is False and len(summary["nis_bounds"]) == 2
