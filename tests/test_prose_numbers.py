@@ -49,7 +49,7 @@ POWER = re.compile(r"(?:(\d+(?:\.\d+)?)\s*×\s*)?10([⁻]?[⁰¹²³⁴⁵⁶⁷
 REFERENCE = re.compile(
     r"(?:(?:Figs?\.?|Şekil|eqs?\.?|§|chapters?|Chapter|Table|ch\.|Std|SP|No\.|exercise)\s*"
     r"(?:[\d.]+\s*(?:,|/|and|or|vs\.?|–|-)\s*)*"
-    r"|[A-Za-z]+ et al\.,?\s*|\[\s*)$"
+    r"|[A-Za-z]+ et al\.,?\s*|arXiv:\s*|\[\s*)$"
 )
 
 
