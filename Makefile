@@ -7,7 +7,8 @@
 #   make clean     delete everything generated (figures, stand-in data, executed copies, caches)
 #   make manifest  record the current figures as the reference (after an intended change)
 #   make bench     benchmarks against filterpy/allantools -> benchmarks/results.json
-#   make html      the executed chapters as a static site in build/site (contents = figure map)
+#   make html      the student book site (no answers) in build/site, from the executed chapters
+#   make html-teacher  the same with the answers, in build/site-teacher
 #   make handout   student copies of the chapters without the answers, in build/handout
 #   make chapter   one chapter on your own log: make chapter NB=01 LOG=my.log FORMAT=pololu
 #   make lock      re-resolve requirements/lock.txt from pyproject.toml (maintainers only)
@@ -30,7 +31,7 @@ export JUPYTER_PLATFORM_DIRS := 1
 # "imulib" kernel registered for the user (by `make lab` in another checkout, say).
 export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
 
-.PHONY: all env figures test lint unit nbval lab data clean manifest lock html handout chapter bench
+.PHONY: all env figures test lint unit nbval lab data clean manifest lock html html-teacher handout chapter bench
 
 all: figures
 
@@ -43,7 +44,19 @@ $(STAMP): requirements/lock.txt requirements/build.txt pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check --require-hashes --no-build-isolation -r requirements/lock.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (imulib)" >/dev/null
+	$(LAB_SETUP)
 	touch $@
+
+# Opening a chapter in JupyterLab writes the kernel's Python version (language_info.version)
+# into it; this clean filter (see .gitattributes) leaves it out of what git compares and
+# commits, so that opening and saving a chapter leaves `git status` clean on any Python 3.11.x.
+# Git runs it from the top of the work tree; it needs only the standard library.
+# JupyterLab's settings for the project (jupyter/overrides.json: no news prompt, no update
+# check, no widget state saved into the chapters) go into the venv, where its Lab reads them.
+LAB_SETUP = mkdir -p $(VENV)/share/jupyter/lab/settings && \
+	cp jupyter/overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json && \
+	if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then \
+	git config filter.imulib-notebook.clean 'python3 imulib/nbfilter.py'; fi
 
 data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
@@ -72,8 +85,19 @@ test: lint unit nbval
 bench: $(STAMP)
 	$(PY) benchmarks/run.py --readme
 
-html: $(STAMP)
-	$(PY) -m imulib.publish html
+# MathJax for the site, from the npm registry at a pinned version; imulib.publish checks the
+# tarball against its sha512 integrity hash before copying the one file it needs.
+MATHJAX_VERSION := 3.2.2
+MATHJAX := build/vendor/mathjax-$(MATHJAX_VERSION).tgz
+$(MATHJAX):
+	mkdir -p $(@D)
+	cd $(@D) && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null
+
+html: $(STAMP) $(MATHJAX)
+	$(PY) -m imulib.publish html --mathjax $(MATHJAX)
+
+html-teacher: $(STAMP) $(MATHJAX)
+	$(PY) -m imulib.publish html --teacher --mathjax $(MATHJAX)
 
 handout: $(STAMP)
 	$(PY) -m imulib.publish handout
@@ -91,6 +115,7 @@ chapter: $(STAMP)
 # The kernel is in the venv already (for papermill and nbval); registering it for the user too
 # lets any JupyterLab on this machine run the chapters with the project's environment.
 lab: $(STAMP)
+	@$(LAB_SETUP)
 	$(PY) -m ipykernel install --user --name $(KERNEL) --display-name "Python (imulib)"
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
 
