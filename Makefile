@@ -43,20 +43,14 @@ $(STAMP): requirements/lock.txt requirements/build.txt pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements/build.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --require-hashes --no-build-isolation -r requirements/lock.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
-	$(PY) -m ipykernel install --sys-prefix --name $(KERNEL) --display-name "Python (imulib)" >/dev/null
+	$(PY) -m imulib.kernel install --sys-prefix >/dev/null
 	$(LAB_SETUP)
 	touch $@
 
-# Opening a chapter in JupyterLab writes the kernel's Python version (language_info.version)
-# into it; this clean filter (see .gitattributes) leaves it out of what git compares and
-# commits, so that opening and saving a chapter leaves `git status` clean on any Python 3.11.x.
-# Git runs it from the top of the work tree; it needs only the standard library.
 # JupyterLab's settings for the project (jupyter/overrides.json: no news prompt, no update
 # check, no widget state saved into the chapters) go into the venv, where its Lab reads them.
 LAB_SETUP = mkdir -p $(VENV)/share/jupyter/lab/settings && \
-	cp jupyter/overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json && \
-	if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then \
-	git config filter.imulib-notebook.clean 'python3 imulib/nbfilter.py'; fi
+	cp jupyter/overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json
 
 data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
@@ -116,7 +110,7 @@ chapter: $(STAMP)
 # lets any JupyterLab on this machine run the chapters with the project's environment.
 lab: $(STAMP)
 	@$(LAB_SETUP)
-	$(PY) -m ipykernel install --user --name $(KERNEL) --display-name "Python (imulib)"
+	$(PY) -m imulib.kernel install --user
 	$(VENV)/bin/jupyter lab --notebook-dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
 
 clean:
