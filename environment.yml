@@ -17,6 +17,9 @@ dependencies:
   - ipywidgets=8.1.9
   - pytest=9.2.0
   - ruff=0.17.7
+  - sphinx=9.0.4
+  - sphinx-book-theme=1.4.0
+  - myst-nb=1.4.0
   - pip:
       - filterpy==1.4.5
       - allantools==2024.6

@@ -56,16 +56,21 @@ README = ROOT / "README.md"
 ANSWER_TAG = "answers"
 #: MathJax from the npm registry (``npm pack mathjax@3.2.2``), checked against its integrity hash.
 MATHJAX_VERSION = "3.2.2"
-MATHJAX_INTEGRITY = "sha512-Bt+SSVU8eBG27zChVewOicYs7Xsdt40qm4+UpHyX7k0/O9NliPc+x77k1/FEsPsjKPZGJvtRZM1vO+geW0OhGw=="
+MATHJAX_INTEGRITY = (
+    "sha512-Bt+SSVU8eBG27zChVewOicYs7Xsdt40qm4+UpHyX7k0/"
+    "O9NliPc+x77k1/FEsPsjKPZGJvtRZM1vO+geW0OhGw=="
+)
 _MATHJAX_FILES = ("package/es5/tex-svg-full.js", "package/LICENSE")
 
-# A code cell is "plotting code" (collapsed on the site, one click to open) when it draws a
-# figure and at least this share of its code lines are Matplotlib calls; the tags hide-input /
-# show-input on a cell override the rule.
-_PLOT_SHARE = 0.4
+# A code cell is "plotting code", collapsed on the site (one click opens it), when it draws a
+# figure, defines no function that computes rather than plots (that is code being taught), and
+# its Matplotlib calls are a large share of its lines, or a fair share of a long cell. The tags
+# hide-input / show-input on a cell override the rule.
+_PLOT_SHARE, _LONG_CELL, _LONG_SHARE = 0.4, 30, 0.15
 _PLOT_LINE = re.compile(
     r"\s*(?:(?:ax\w*|axes|fig|plt|plotting|twin\w*)\s*[.\[]|(?:fig|ax\w*)(?:\s*,\s*\w+)*\s*=\s*plt\.)"
 )
+_DEF = re.compile(r"^def (\w+)\(.*?(?=^\S|\Z)", re.M | re.S)
 
 
 def chapters(notebooks_dir: Path = NOTEBOOKS_DIR) -> list[Path]:
@@ -84,16 +89,24 @@ def strip_answers(nb):
     return nb
 
 
+def _code_lines(source: str) -> list[str]:
+    return [ln for ln in source.splitlines() if ln.strip() and ln.lstrip()[0] != "#"]
+
+
 def hides_input(cell) -> bool:
     """Whether the site collapses this code cell's source (plotting code; see ``_PLOT_SHARE``)."""
     tags = _tags(cell)
     if "show-input" in tags or "hide-input" in tags:
         return "hide-input" in tags
     draws = any("image/png" in o.get("data", {}) for o in cell.get("outputs", []))
-    lines = [ln for ln in cell.source.splitlines() if ln.strip() and ln.lstrip()[0] != "#"]
+    lines = _code_lines(cell.source)
     if not draws or not lines or "knobs(" in cell.source:  # a "Try it" cell is taught
         return False
-    return sum(bool(_PLOT_LINE.match(ln)) for ln in lines) >= _PLOT_SHARE * len(lines)
+    for function in _DEF.finditer(cell.source):
+        if not any(_PLOT_LINE.match(ln) for ln in _code_lines(function.group(0))):
+            return False  # it defines a computation: that is taught
+    share = sum(bool(_PLOT_LINE.match(ln)) for ln in lines) / len(lines)
+    return share >= _PLOT_SHARE or (len(lines) >= _LONG_CELL and share >= _LONG_SHARE)
 
 
 def make_handout(
@@ -149,41 +162,48 @@ def _anchor(stem: str) -> str:
     return re.sub(r"[^\w.-]", "-", stem)
 
 
+def _saving_cells(nb) -> list:
+    """Code cells that save figures at top level: ``save_figure(`` itself, or a call of a
+    chapter function that (through others) calls it."""
+    savers, grew = {"save_figure"}, True
+    while grew:
+        grew = False
+        for cell in nb.cells:
+            for match in _DEF.finditer(cell.source if cell.cell_type == "code" else ""):
+                calls = set(re.findall(r"(\w+)\(", match.group(0)[len(match.group(1)) + 5 :]))
+                if match.group(1) not in savers and calls & savers:
+                    savers.add(match.group(1))
+                    grew = True
+    return [
+        c
+        for c in nb.cells
+        if c.cell_type == "code" and set(re.findall(r"(\w+)\(", _DEF.sub("", c.source))) & savers
+    ]
+
+
 def _figure_anchors(nb, notebook: str) -> None:
     """Put an HTML anchor before every saved figure of ``nb`` so the figure map can land on it.
 
     A figure is found by its literal name in the cell that saves it
-    (``plotting.save_figure(fig, "fig-5.13")``); a cell that saves several under a computed name
-    gets the chapter's remaining figures of the map, in figure order, if their number equals
-    its number of images.
+    (``plotting.save_figure(fig, "fig-5.13")``); the cells that save under computed names get
+    the chapter's remaining thesis figures, in figure order, one per image they show.
     """
     files = [e.file[: -len(".png")] for e in read_map() if e.notebook == notebook and e.file]
     files += sorted(
         p.stem for p in FIGURES_DIR.glob(f"ch{notebook[:2]}-*.png") if p.stem not in files
     )
-    images = {
-        id(c): [i for i, o in enumerate(c.outputs) if "image/png" in o.get("data", {})]
-        for c in nb.cells
-        if c.cell_type == "code"
-    }
-    named, computed = {}, []
-    for cell in nb.cells:
-        if cell.cell_type != "code" or "save_figure(" not in cell.source:
-            continue
+    named, left = {}, list(files)
+    saving = _saving_cells(nb)
+    for cell in saving:
         found = [f for f in files if f'"{f}"' in cell.source]
-        if found:
-            named[id(cell)] = found
-        else:
-            computed.append(cell)
-    left = [f for f in files if not any(f in v for v in named.values())]
+        named[id(cell)] = found
+        left = [f for f in left if f not in found]
     left = [f for f in left if f.startswith("fig-")]
-    for cell in computed:
-        n = len(images[id(cell)])
-        named[id(cell)], left = left[:n], left[n:]
-    for cell in nb.cells:
-        stems = named.get(id(cell), [])
-        positions = images.get(id(cell), [])
-        for pos, stem in reversed(list(zip(positions, stems, strict=False))):
+    for cell in saving:
+        images = [i for i, o in enumerate(cell.outputs) if "image/png" in o.get("data", {})]
+        if not named[id(cell)]:
+            named[id(cell)], left = left[: len(images)], left[len(images) :]
+        for pos, stem in reversed(list(zip(images, named[id(cell)], strict=False))):
             anchor = nbformat.v4.new_output(
                 "display_data", data={"text/html": f'<span id="{_anchor(stem)}"></span>'}
             )
@@ -309,7 +329,7 @@ def _errata_page(staged: list[tuple[str, str]], src: Path) -> str:
             block
             for cell in nb.cells
             if cell.cell_type == "markdown"
-            for block in re.findall(r"(?m)^> \*\*Errata.*?(?:\n>.*)*", cell.source)
+            for block in re.findall(r"(?m)^> \*\*Errata.*(?:\n>.*)*", cell.source)
         ]
         if boxes:
             parts += ["", f"## [{title}]({stem}.ipynb)", ""]

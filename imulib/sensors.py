@@ -1,7 +1,7 @@
 """Sensor registry and decoders: register bytes → int16 counts → SI units, and back.
 
 The registry holds the numbers of the ST datasheets for the sensors of the Pololu
-MinIMU-9 boards (thesis §3.1, Table 3.1; DIGEST.md "Sensor facts"). Every value is
+MinIMU-9 boards (thesis §3.1, Table 3.1). Every value is
 kept in the datasheet's own unit (g, °/s, gauss per LSB) *and* exposed in SI, because
 the datasheet unit is what a reader checks against the PDF and SI is what the rest of
 ``imulib`` computes in.

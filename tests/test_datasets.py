@@ -30,7 +30,7 @@ def test_real_recording_checksum_and_size():
 
 
 def test_real_recording_at_rest_reads_one_g():
-    # |a| at rest within 1 g ± 60 mg (the LSM303D zero-g offset, DIGEST.md; the LSM6DS33's
+    # |a| at rest within 1 g ± 60 mg (the LSM303D zero-g offset, DocID023312 Tab. 3; the LSM6DS33's
     # own typical offset, ±40 mg, is tighter still). Still windows read off the recording.
     df = datasets.load(REAL)
     norm_g = np.linalg.norm(df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(), axis=1)

@@ -10,7 +10,7 @@ from imulib import figures, notebooks
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 
-# The thesis's list of figures ("ŞEKİLLER LİSTESİ", thesis-tr.md): 2.1–2.4, 3.1–3.3,
+# The thesis's list of figures ("ŞEKİLLER LİSTESİ", front matter of the thesis): 2.1–2.4, 3.1–3.3,
 # 4.1–4.5 and 5.1–5.32, 44 in all.
 THESIS_FIGURES = (
     [f"2.{i}" for i in range(1, 5)]

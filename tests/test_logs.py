@@ -1,4 +1,4 @@
-"""imulib.read_log on fixtures written from the documented print formats (DIGEST.md)."""
+"""imulib.read_log on fixtures written in the print formats of Pololu's sketches (thesis §3.1)."""
 
 import numpy as np
 import pytest

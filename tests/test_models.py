@@ -263,7 +263,8 @@ def test_observability_rank_and_names(build, measure, unobservable_per_axis, axe
 
 
 def test_thesis_models_observability_ranks():
-    # DIGEST.md: rank 1 of 2 per axis (model 1, velocity measured), 1 of 3 per axis (model 2).
+    # Observability matrix of the thesis's models (eqs. 4.14-4.30): rank 1 of 2 per axis
+    # (model 1, velocity measured), 1 of 3 per axis (model 2).
     obs1 = observability(constant_velocity(0.02, 1.0, 1e-4))
     obs2 = observability(constant_acceleration(0.02, 1.0, 1e-4))
     assert (obs1.rank, obs1.n, obs1.unobservable_states) == (2, 4, ("x", "y"))

@@ -6,7 +6,7 @@ import pytest
 from imulib import sensors
 from imulib.sensors import INT16_MAX, INT16_MIN, STANDARD_GRAVITY_MPS2
 
-# Sensitivities typed from the datasheet tables (DIGEST.md "Sensor facts"), in mg, mgauss or
+# Sensitivities typed from the datasheet tables (the References of imulib.sensors), in mg, mgauss or
 # mdps per LSB (LIS3MDL: LSB per gauss), independently of the registry's own literals.
 DATASHEET = {
     "LSM303D-accel": {2: 0.061, 4: 0.122, 6: 0.183, 8: 0.244, 16: 0.732},  # DocID023312 Tab. 3
@@ -61,7 +61,7 @@ def test_sensitivities_equal_the_datasheet(name):
 
 
 def test_noise_densities_equal_the_datasheet():
-    # LSM303D An = 150 µg/√Hz; L3GD20H Rn = 0.011 dps/√Hz (DIGEST.md "Sensor facts").
+    # LSM303D An = 150 µg/√Hz; L3GD20H Rn = 0.011 dps/√Hz (DocID023312 Tab. 3, DocID025065 Tab. 3).
     assert sensors.sensor("LSM303D-accel").noise_density_si == pytest.approx(150e-6 * 9.80665)
     assert sensors.sensor("L3GD20H-gyro").noise_density_si == pytest.approx(0.011 * np.pi / 180)
 
@@ -90,7 +90,8 @@ def test_si_to_counts_saturates_and_reports():
 
 
 def test_one_g_at_default_full_scale():
-    # DIGEST.md: at the library default (±2 g), 1 g ≈ 16,393 LSB (1 / 0.061e-3 = 16393.4).
+    # LSM303D datasheet (DocID023312 Tab. 3): at the library default (±2 g), 1 g ≈ 16,393 LSB
+    # (1 / 0.061e-3 = 16393.4).
     assert int(sensors.si_to_counts(STANDARD_GRAVITY_MPS2, "LSM303D-accel")) == 16393
 
 
