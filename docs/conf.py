@@ -31,9 +31,9 @@ html_css_files = ["imulib.css"]
 html_extra_path = ["_extra"]  # figures/ and downloads/, copied as they are
 html_last_updated_fmt = None
 html_show_sourcelink = False
-html_copy_source = True  # the theme's download button offers the page's notebook
+html_copy_source = False  # each chapter page links its notebook and handout itself
 html_theme_options = {
-    "use_download_button": True,
+    "use_download_button": False,
     "use_fullscreen_button": False,
     "use_repository_button": False,
     "show_toc_level": 2,
