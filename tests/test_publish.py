@@ -212,7 +212,7 @@ def test_a_wrong_mathjax_tarball_is_refused(tmp_path):
 # --- what a reader sees: headless Chromium, network off -----------------------------------
 
 CHECKER = """<!DOCTYPE html><html><body><iframe id="f"></iframe><script>
-const pages = PAGES, widths = [1280, 420], out = [];
+const pages = PAGES, answers = ANSWERS, widths = [1280, 420], out = [], seen = new Set();
 const frame = document.getElementById('f');
 function load(src, width) {
   return new Promise(resolve => {
@@ -238,8 +238,23 @@ async function check(src, width) {
   const foreign = w.performance.getEntriesByType('resource').map(e => e.name)
     .filter(u => !u.startsWith(origin) && !u.startsWith('data:'));
   const broken = Array.from(doc.images).filter(i => !(i.naturalWidth > 0)).map(i => i.src);
+  const deadLinks = [];
+  for (const a of doc.querySelectorAll('a[href]')) {
+    const url = new URL(a.getAttribute('href'), w.location.href);
+    if (url.origin !== origin) continue;
+    const file = url.href.split('#')[0];
+    if (!seen.has(file)) {
+      seen.add(file);
+      const reply = await fetch(file, {method: 'HEAD'});
+      if (!reply.ok) deadLinks.push(file);
+    }
+    if (url.hash && file === w.location.href.split('#')[0] &&
+        !doc.getElementById(decodeURIComponent(url.hash.slice(1)))) deadLinks.push(url.hash);
+  }
+  const text = doc.body.innerText;
   return {page: src, width: width, title: doc.title, raw: raw, foreign: foreign,
-          broken: broken, images: doc.images.length,
+          broken: broken, images: doc.images.length, deadLinks: deadLinks,
+          answers: answers.filter(a => text.includes(a)), filesLinked: seen.size,
           maths: doc.querySelectorAll('mjx-container').length,
           mathjaxErrors: doc.querySelectorAll('mjx-merror').length,
           overflow: doc.documentElement.scrollWidth - doc.documentElement.clientWidth};
@@ -255,7 +270,9 @@ async function check(src, width) {
 def test_site_in_headless_chromium_with_the_network_off(site, tmp_path):
     pages = ["index.html", *(f"{p.stem}.html" for p in publish.chapters()), "glossary.html",
              "errata.html", "data/index.html"]  # fmt: skip
-    (site / "check.html").write_text(CHECKER.replace("PAGES", json.dumps(pages)))
+    answers = list(_answer_fragments().values())
+    checker = CHECKER.replace("PAGES", json.dumps(pages)).replace("ANSWERS", json.dumps(answers))
+    (site / "check.html").write_text(checker)
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(site))
     handler.log_message = lambda *args: None
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
@@ -280,11 +297,14 @@ def test_site_in_headless_chromium_with_the_network_off(site, tmp_path):
     (tmp_path / "chromium.json").write_text(json.dumps(results, indent=1))
     titles = _chapter_titles()
     assert len(results) == 2 * len(pages)
+    assert results[-1]["filesLinked"] > 40  # pages, figures, downloads fetched once each
     for r in results:
         where = f"{r['page']} at {r['width']} px"
         assert r["raw"] == [], f"{where}: maths left as source: {r['raw'][:3]}"
         assert r["foreign"] == [], f"{where}: fetched from outside: {r['foreign'][:3]}"
         assert r["broken"] == [], f"{where}: broken images {r['broken'][:3]}"
+        assert r["deadLinks"] == [], f"{where}: dead links {r['deadLinks'][:3]}"
+        assert r["answers"] == [], f"{where} shows an answer: {r['answers'][:1]}"
         assert r["mathjaxErrors"] == 0, where
         assert r["overflow"] <= 0, f"{where}: {r['overflow']} px wider than the screen"
         stem = r["page"].removesuffix(".html")
