@@ -21,6 +21,8 @@ dependencies:
   - sphinx-book-theme=1.4.0
   - myst-nb=1.4.0
   - pip:
+      # filterpy and allantools: reference implementations for the tests, benchmarks and
+      # chapters (dev extra of pyproject.toml); imulib itself never imports them.
       - filterpy==1.4.5
       - allantools==2024.6
       - papermill==2.7.0
