@@ -367,7 +367,7 @@ def _mathjax(tarball: Path, static: Path) -> None:
             (static / "mathjax" / Path(name).name).write_bytes(member.read())
 
 
-def stage_site(src: Path, *, teacher: bool, mathjax: Path, notebooks_dir: Path) -> None:
+def _stage_site(src: Path, *, teacher: bool, mathjax: Path, notebooks_dir: Path) -> None:
     """Write the Sphinx sources of the site into ``src`` (emptied first)."""
     if src.exists():
         shutil.rmtree(src)
@@ -419,7 +419,7 @@ def build_site(
     if mathjax is None:
         mathjax = ROOT / "build" / "vendor" / f"mathjax-{MATHJAX_VERSION}.tgz"
     src = out.parent / f".{out.name}-src"
-    stage_site(src, teacher=teacher, mathjax=Path(mathjax), notebooks_dir=Path(notebooks_dir))
+    _stage_site(src, teacher=teacher, mathjax=Path(mathjax), notebooks_dir=Path(notebooks_dir))
     if out.exists():
         shutil.rmtree(out)
     os.environ["IMULIB_EDITION"] = "teacher" if teacher else "student"

@@ -11,6 +11,7 @@ import functools
 import html.parser
 import http.server
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -25,6 +26,9 @@ from imulib import publish
 ROOT = Path(__file__).resolve().parents[1]
 MATHJAX = ROOT / "build" / "vendor" / f"mathjax-{publish.MATHJAX_VERSION}.tgz"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+# .ci/run sets IMULIB_REQUIRE_BROWSER: there a missing Chromium fails instead of skipping.
+if CHROMIUM is None and os.environ.get("IMULIB_REQUIRE_BROWSER"):
+    raise RuntimeError("IMULIB_REQUIRE_BROWSER is set but Debian chromium is not installed")
 EXTERNAL = ("http:", "https:", "//", "mailto:")
 
 
