@@ -422,10 +422,14 @@ def build_site(
     _stage_site(src, teacher=teacher, mathjax=Path(mathjax), notebooks_dir=Path(notebooks_dir))
     if out.exists():
         shutil.rmtree(out)
-    os.environ["IMULIB_EDITION"] = "teacher" if teacher else "student"
-    status = build_main(
-        ["-b", "html", "-q", "-W", "--keep-going", "-d", str(src / "_doctrees"), str(src), str(out)]
-    )
+    os.environ["IMULIB_EDITION"] = "teacher" if teacher else "student"  # read by docs/conf.py
+    try:
+        status = build_main(
+            ["-b", "html", "-q", "-W", "--keep-going", "-d", str(src / "_doctrees"), str(src),
+             str(out)]
+        )  # fmt: skip
+    finally:
+        del os.environ["IMULIB_EDITION"]
     if status:
         raise RuntimeError(f"sphinx-build failed ({status}); sources in {src}")
     return out / "index.html"
