@@ -116,6 +116,12 @@ def card(s: StandIn) -> str:
             "from rest at t = 0"
             if s.motion == "constant-accel"
             else ""
+        )
+        + (
+            f"; still for the first {s.still_s:g} s ({round(s.still_s * s.rate_hz)} samples), "
+            "the lead-in from which chapters 3 and 4 estimate the bias"
+            if s.still_s
+            else ""
         ),
         "- Sensor frame: board flat on a table, z up, axes along the table's x and y; "
         "no rotation (true angular rate 0). An accelerometer reads specific force, so the "

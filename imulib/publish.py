@@ -64,13 +64,17 @@ _MATHJAX_FILES = ("package/es5/tex-svg-full.js", "package/LICENSE")
 
 # A code cell is "plotting code", collapsed on the site (one click opens it), when it draws a
 # figure, defines no function that computes rather than plots (that is code being taught), and
-# its Matplotlib calls are a large share of its lines, or a fair share of a long cell. The tags
+# defines plot helpers, or its Matplotlib calls are a large share of its lines (a fair share of
+# a long cell). The tags
 # hide-input / show-input on a cell override the rule.
 _PLOT_SHARE, _LONG_CELL, _LONG_SHARE = 0.4, 30, 0.15
 _PLOT_LINE = re.compile(
     r"\s*(?:(?:ax\w*|axes|fig|plt|plotting|twin\w*)\s*[.\[]|(?:fig|ax\w*)(?:\s*,\s*\w+)*\s*=\s*plt\.)"
+    r"|.*\b(?:plot_\w+|thesis_figure|finish|save_figure)\("  # a chapter's or imulib's plot helper
 )
 _DEF = re.compile(r"^def (\w+)\(.*?(?=^\S|\Z)", re.M | re.S)
+#: The imulib.plotting functions that write a figure file (the figure map's anchors follow them).
+_SAVERS = ("save_figure", "finish", "thesis_figure")
 
 
 def chapters(notebooks_dir: Path = NOTEBOOKS_DIR) -> list[Path]:
@@ -102,9 +106,12 @@ def hides_input(cell) -> bool:
     lines = _code_lines(cell.source)
     if not draws or not lines or "knobs(" in cell.source:  # a "Try it" cell is taught
         return False
-    for function in _DEF.finditer(cell.source):
-        if not any(_PLOT_LINE.match(ln) for ln in _code_lines(function.group(0))):
+    functions = [f.group(0) for f in _DEF.finditer(cell.source)]
+    for function in functions:
+        if not any(_PLOT_LINE.match(ln) for ln in _code_lines(function)):
             return False  # it defines a computation: that is taught
+    if functions:
+        return True  # it defines plot helpers only
     share = sum(bool(_PLOT_LINE.match(ln)) for ln in lines) / len(lines)
     return share >= _PLOT_SHARE or (len(lines) >= _LONG_CELL and share >= _LONG_SHARE)
 
@@ -163,9 +170,9 @@ def _anchor(stem: str) -> str:
 
 
 def _saving_cells(nb) -> list:
-    """Code cells that save figures at top level: ``save_figure(`` itself, or a call of a
+    """Code cells that save figures at top level: a call of one of :data:`_SAVERS` or of a
     chapter function that (through others) calls it."""
-    savers, grew = {"save_figure"}, True
+    savers, grew = set(_SAVERS), True
     while grew:
         grew = False
         for cell in nb.cells:

@@ -179,7 +179,8 @@ def test_tables_in_blockquotes_glossary_and_errata_render(site):
     assert errata.count("<table") >= 4 and "ivmeölçer" in glossary and "<table" in glossary
     for page in [*site.glob("[0-9][0-9]-*.html"), site / "errata.html"]:
         text = page.read_text(encoding="utf-8")
-        assert "|---|" not in text, f"{page.name} shows a Markdown table as text"
+        prose = re.sub(r"<pre>.*?</pre>", "", text, flags=re.S)  # code may build a table
+        assert "|---|" not in prose, f"{page.name} shows a Markdown table as text"
         assert "DIGEST" not in text and "thesis-tr" not in text
 
 
