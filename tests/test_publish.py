@@ -26,8 +26,9 @@ from imulib import publish
 ROOT = Path(__file__).resolve().parents[1]
 MATHJAX = ROOT / "build" / "vendor" / f"mathjax-{publish.MATHJAX_VERSION}.tgz"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-# .ci/run sets IMULIB_REQUIRE_BROWSER: there a missing Chromium fails instead of skipping.
-if CHROMIUM is None and os.environ.get("IMULIB_REQUIRE_BROWSER"):
+# .ci/run sets IMULIB_REQUIRE_BROWSER: there a missing Chromium or npm fails instead of skipping.
+REQUIRED = bool(os.environ.get("IMULIB_REQUIRE_BROWSER"))
+if CHROMIUM is None and REQUIRED:
     raise RuntimeError("IMULIB_REQUIRE_BROWSER is set but Debian chromium is not installed")
 EXTERNAL = ("http:", "https:", "//", "mailto:")
 
@@ -36,7 +37,9 @@ def _mathjax(tmp_path_factory) -> Path:
     if MATHJAX.exists():
         return MATHJAX
     if shutil.which("npm") is None:
-        pytest.skip("no MathJax tarball (make html fetches it with npm, which is missing)")
+        (pytest.fail if REQUIRED else pytest.skip)(
+            "no MathJax tarball (make html fetches it with npm, which is missing)"
+        )
     where = tmp_path_factory.mktemp("vendor")
     subprocess.run(["npm", "pack", "--silent", f"mathjax@{publish.MATHJAX_VERSION}"],
                    cwd=where, check=True, capture_output=True, timeout=300)  # fmt: skip
