@@ -9,7 +9,16 @@ its checksums), :mod:`~imulib.noise` and :mod:`~imulib.error_model` (the simulat
 methods), :mod:`~imulib.plotting` (figure style and saving).
 """
 
-from .logs import LogFormatError, read_log
-
 __all__ = ["LogFormatError", "read_log", "__version__"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # Lazy (PEP 562): ``import imulib`` loads nothing heavy. The project's Jupyter kernel,
+    # ``python -m imulib.kernel``, imports this package before IPython starts; had it imported
+    # pandas then, pandas would take the kernel for a terminal and truncate wide tables.
+    if name in ("LogFormatError", "read_log"):
+        from . import logs
+
+        return getattr(logs, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -73,6 +73,11 @@ class FigureEntry:
     status: str
     counterpart: str
 
+    @property
+    def counterparts(self) -> tuple[str, ...]:
+        """The real-data counterpart files (the column may name several, space-separated)."""
+        return tuple(self.counterpart.split())
+
 
 def read_map(path: Path = MAP_FILE) -> list[FigureEntry]:
     """Read and validate the figure map.
@@ -112,7 +117,7 @@ def readme_table(entries: list[FigureEntry]) -> str:
     for e in entries:
         nb = f"[{e.notebook}](notebooks/{e.notebook})" if e.notebook else ""
         file = f"[{e.file}](figures/{e.file})" if e.file else "—"
-        other = f"[{e.counterpart}](figures/{e.counterpart})" if e.counterpart else "—"
+        other = ", ".join(f"[{c}](figures/{c})" for c in e.counterparts) or "—"
         lines.append(f"| {e.figure} | {e.title} | {nb} | {file} | {STATUSES[e.status]} | {other} |")
     return "\n".join(lines)
 

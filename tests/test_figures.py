@@ -40,9 +40,9 @@ def test_every_listed_file_exists_and_notebook_is_named():
             assert (figures.FIGURES_DIR / e.file).is_file(), e
         if e.status in figures.DRAWN:
             assert (ROOT / "notebooks" / e.notebook).is_file(), e
-        if e.counterpart:
-            assert (figures.FIGURES_DIR / e.counterpart).is_file(), e
-            assert e.counterpart != e.file, e
+        for counterpart in e.counterparts:
+            assert (figures.FIGURES_DIR / counterpart).is_file(), e
+            assert counterpart != e.file, e
         if e.status == "not-yet":
             assert not e.file, f"{e.figure}: a figure that is not made yet must not list a file"
 

@@ -55,3 +55,11 @@ def test_opening_and_saving_a_chapter_writes_the_same_bytes(language_info, chapt
     nb.metadata.language_info = language_info
     saved = nbformat.writes(nb, version=nbformat.NO_CONVERT) + "\n"
     assert saved == committed
+
+
+def test_the_kernel_starts_without_pandas():
+    # pandas decides at import whether it runs in a terminal (and then truncates wide tables
+    # to the terminal's width) by looking for IPython's shell: the kernel module must not
+    # import it before IPython starts (imulib/__init__.py is lazy for this reason).
+    code = "import sys, imulib.kernel; assert 'pandas' not in sys.modules, 'pandas imported'"
+    subprocess.run([sys.executable, "-c", code], check=True)
