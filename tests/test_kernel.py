@@ -1,6 +1,7 @@
 """The project's kernel: opening and saving a chapter in JupyterLab leaves its bytes unchanged."""
 
 import json
+import subprocess
 import sys
 
 import nbformat
