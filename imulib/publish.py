@@ -357,8 +357,16 @@ def _data_pages(src: Path) -> None:
         caption = ":caption: Data cards of the stand-ins\n:maxdepth: 1"
         text += f"\n\n```{{toctree}}\n{caption}\n\n{toc}\n```\n"
     (target / "index.md").write_text(text, encoding="utf-8")
-    for linked in re.findall(r"\]\(((?:real/)?[\w.-]+\.(?:txt|sha256))\)", text):
-        shutil.copy2(DATA_DIR / linked, target / linked)
+    # Licence texts and checksum files the README links to travel with the page.
+    for linked in re.findall(r"\]\(([\w./-]+)\)", text):
+        source = DATA_DIR / linked
+        if (
+            source.suffix != ".md"
+            and source.is_file()
+            and source.resolve().is_relative_to(DATA_DIR)
+        ):
+            (target / linked).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, target / linked)
 
 
 def _mathjax(tarball: Path, static: Path) -> None:
