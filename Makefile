@@ -56,12 +56,12 @@ data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
 
 figures: $(STAMP) data
-	$(PY) -m imulib.notebooks run --jobs $(JOBS) $(NOTEBOOKS)
-	@$(PY) -m imulib.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
+	$(PY) -m imulib.tooling.notebooks run --jobs $(JOBS) $(NOTEBOOKS)
+	@$(PY) -m imulib.tooling.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
 
 manifest: $(STAMP)
-	$(PY) -m imulib.figures manifest
-	$(PY) -m imulib.figures readme
+	$(PY) -m imulib.tooling.figures manifest
+	$(PY) -m imulib.tooling.figures readme
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check imulib tests notebooks benchmarks
@@ -86,7 +86,7 @@ test: lint $(STAMP) data
 bench: $(STAMP)
 	$(PY) benchmarks/run.py --readme
 
-# MathJax for the site, from the npm registry at a pinned version; imulib.publish checks the
+# MathJax for the site, from the npm registry at a pinned version; imulib.tooling.publish checks the
 # tarball against its sha512 integrity hash before copying the one file it needs.
 MATHJAX_VERSION := 3.2.2
 MATHJAX := build/vendor/mathjax-$(MATHJAX_VERSION).tgz
@@ -95,13 +95,13 @@ $(MATHJAX):
 	cd $(@D) && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null
 
 html: $(STAMP) $(MATHJAX)
-	$(PY) -m imulib.publish html --mathjax $(MATHJAX)
+	$(PY) -m imulib.tooling.publish html --mathjax $(MATHJAX)
 
 html-teacher: $(STAMP) $(MATHJAX)
-	$(PY) -m imulib.publish html --teacher --mathjax $(MATHJAX)
+	$(PY) -m imulib.tooling.publish html --teacher --mathjax $(MATHJAX)
 
 handout: $(STAMP)
-	$(PY) -m imulib.publish handout
+	$(PY) -m imulib.tooling.publish handout
 
 # Run one chapter on your own log, into $(OUT) (the compendium's figures are not touched):
 #   make chapter NB=05 LOG=path/to/my.log FORMAT=pololu OPTIONS="{'rate_hz': 10}"
@@ -109,7 +109,7 @@ OUT     ?= out
 OPTIONS ?= {}
 chapter: $(STAMP)
 	@test -n "$(NB)" || { echo "usage: make chapter NB=01 LOG=my.log FORMAT=pololu [OPTIONS=\"{'rate_hz': 10}\"] [OUT=out]"; exit 2; }
-	$(PY) -m imulib.notebooks run $(wildcard notebooks/$(NB)-*.ipynb) --output-dir $(OUT) \
+	$(PY) -m imulib.tooling.notebooks run $(wildcard notebooks/$(NB)-*.ipynb) --output-dir $(OUT) \
 	    $(if $(LOG),-p log_path "$(abspath $(LOG))" -p log_format "$(FORMAT)" -p log_options "$(OPTIONS)") \
 	    -p figures_dir "$(abspath $(OUT))/figures"
 

@@ -1,5 +1,5 @@
 # Sphinx configuration of the compendium's book site (`make html`, `make html-teacher`).
-# imulib.publish stages the sources (chapters, figure map, glossary, errata, data cards) next to
+# imulib.tooling.publish stages the sources (chapters, figure map, glossary, errata, data cards) next to
 # a copy of this file and runs Sphinx on them; nothing here is read at run time by imulib.
 import os
 
@@ -19,7 +19,7 @@ myst_dmath_double_inline = True
 suppress_warnings = ["myst.header", "mystnb.unknown_mime_type"]
 exclude_patterns = ["_build", "_doctrees", "_extra", "**.ipynb_checkpoints"]
 
-# MathJax 3 from the pinned npm tarball, copied into _static by imulib.publish (SVG output: one
+# MathJax 3 from the pinned npm tarball, copied into _static by imulib.tooling.publish (SVG output: one
 # file, no web fonts), so that the maths renders without a network.
 mathjax_path = "mathjax/tex-svg-full.js"
 mathjax3_config = {"svg": {"fontCache": "global"}}
@@ -43,6 +43,6 @@ html_theme_options = {
     "article_header_end": [],
 }
 html_context = {"default_mode": "light"}
-# The teacher's edition says so in every page's title (imulib.publish sets the variable).
+# The teacher's edition says so in every page's title (imulib.tooling.publish sets the variable).
 if os.environ.get("IMULIB_EDITION") == "teacher":
     html_title += " (teacher's edition, with answers)"

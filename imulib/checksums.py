@@ -2,7 +2,7 @@
 
 The data files (``data/MANIFEST.sha256``) and the committed figures
 (``figures/MANIFEST.sha256``) are both recorded this way; :mod:`imulib.datasets` and
-:mod:`imulib.figures` check them with these two functions.
+:mod:`imulib.tooling.figures` check them with these two functions.
 
 Examples
 --------

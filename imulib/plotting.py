@@ -33,6 +33,7 @@ Environment variables (set by the runner and the tests, not needed by a reader):
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import io
 import json
@@ -67,6 +68,10 @@ __all__ = [
 #: below the smallest real change. (pytest-mpl's default, 2, is meant for different FreeType
 #: builds; the pinned Matplotlib wheels bundle one FreeType, so we can be much stricter.)
 RMS_TOLERANCE = 0.25
+
+#: The compendium's figures folder and its figure map (thesis figure → caption, file, status).
+_FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
+_FIGURE_MAP = _FIGURES_DIR / "FIGURES.csv"
 
 #: rcParams shared by every chapter. DejaVu Sans ships with Matplotlib, so text renders
 #: the same on every machine; Turkish letters (ş, ğ, ı) are in it.
@@ -198,8 +203,7 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
         The figure's file.
     """
     if figures_dir is None:
-        default = Path(__file__).resolve().parents[1] / "figures"
-        figures_dir = os.environ.get("IMULIB_FIGURES_DIR") or default
+        figures_dir = os.environ.get("IMULIB_FIGURES_DIR") or _FIGURES_DIR
     out = Path(figures_dir)
     out.mkdir(parents=True, exist_ok=True)
     if provenance is not None:
@@ -232,9 +236,10 @@ def close(fig) -> None:
 
 @lru_cache(maxsize=1)
 def _captions() -> dict[str, str]:
-    from .figures import read_map  # the figure map is tooling; read it only when asked
-
-    return {e.figure: e.title for e in read_map()}
+    # Only the captions of figures/FIGURES.csv; imulib.tooling.figures validates the whole map
+    # (the science does not import the tooling).
+    with open(_FIGURE_MAP, newline="", encoding="utf-8") as fh:
+        return {row["figure"]: row["title"] for row in csv.DictReader(fh)}
 
 
 def thesis_caption(number: str) -> str:

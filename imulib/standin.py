@@ -12,7 +12,7 @@ the way the thesis's Arduino would have logged it: one line per sample,
 integers separated by one space (an Arduino ``Serial.print(v); Serial.print(' ')``
 loop). Moving and synthetic runs carry their ground truth in ``<name>.truth.csv`` beside
 the log. Every file is bit-identical from its seed (same NumPy/SciPy), and every
-stand-in has a data card (:mod:`imulib.datacards`).
+stand-in has a data card (:mod:`imulib.tooling.datacards`).
 
 Everything here is **simulated — not the thesis's recording**.
 

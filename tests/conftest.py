@@ -18,7 +18,7 @@ from pathlib import Path
 
 import matplotlib
 
-from imulib.notebooks import prefer_own_kernel
+from imulib.tooling.notebooks import prefer_own_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Where the chapters executed by nbval in this session put their figures and their log.

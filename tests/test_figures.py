@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from conftest import FIGURE_NUDGE, TEST_RUN_DIR
 
-from imulib import figures, notebooks, plotting
+from imulib import plotting
+from imulib.tooling import figures, notebooks
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
@@ -225,8 +226,8 @@ def test_image_rms_is_matplotlibs_measure(tmp_path):
 
 
 def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
-    """`imulib.notebooks run` on a small chapter: a rerun with nudged floats leaves the figure
-    file *and* the image embedded in the notebook byte-identical; a real change (another
+    """`imulib.tooling.notebooks run` on a small chapter: a rerun with nudged floats leaves the
+    figure file *and* the image embedded in the notebook byte-identical; a real change (another
     colour) rewrites both and is reported with its RMS."""
     source = (
         "import matplotlib.pyplot as plt, numpy as np\n"
@@ -252,7 +253,7 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
     env.pop("IMULIB_FIGURE_NUDGE", None)
 
     def run(*extra, **more_env):
-        cmd = [sys.executable, "-m", "imulib.notebooks", "run", str(nb_path), *extra]
+        cmd = [sys.executable, "-m", "imulib.tooling.notebooks", "run", str(nb_path), *extra]
         return subprocess.run(cmd, env={**env, **more_env}, capture_output=True, text=True,
                               cwd=tmp_path, check=True)  # fmt: skip
 

@@ -10,7 +10,7 @@ from jupyter_client import KernelManager
 from jupyter_client.kernelspec import KernelSpecManager
 
 from imulib import kernel
-from imulib.publish import chapters
+from imulib.tooling.publish import chapters
 
 
 def test_language_info_is_ipythons_without_the_patch_version():

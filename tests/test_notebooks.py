@@ -12,7 +12,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from imulib.notebooks import KERNEL_NAME, strip_run_metadata
+from imulib.tooling.notebooks import KERNEL_NAME, strip_run_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
@@ -141,7 +141,7 @@ def test_headless_jupyter_server_lists_the_kernel_and_runs_the_compendium(tmp_pa
 def test_a_chapter_runs_on_a_users_own_log(tmp_path):
     # What `make chapter NB=01 LOG=my.log FORMAT=pololu` does: papermill parameters, output and
     # figures in the user's folder, the compendium's own figures untouched.
-    from imulib import figures, notebooks
+    from imulib.tooling import figures, notebooks
 
     log = tmp_path / "my.log"
     rows = [(0, 0, 16393 + (i % 7) - 3) for i in range(300)]
@@ -176,7 +176,7 @@ def test_runner_stops_at_the_first_failure_naming_notebook_and_cell(tmp_path):
     for name, nb in (("01-bad.ipynb", bad), ("02-good.ipynb", good)):
         nbformat.write(nb, tmp_path / name)
     proc = subprocess.run(
-        [sys.executable, "-m", "imulib.notebooks", "run", str(tmp_path / "01-bad.ipynb"),
+        [sys.executable, "-m", "imulib.tooling.notebooks", "run", str(tmp_path / "01-bad.ipynb"),
          str(tmp_path / "02-good.ipynb"), "--output-dir", str(tmp_path / "out")],
         capture_output=True, text=True,
     )  # fmt: skip

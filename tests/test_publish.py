@@ -21,7 +21,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from imulib import publish
+from imulib.tooling import publish
 
 ROOT = Path(__file__).resolve().parents[1]
 MATHJAX = ROOT / "build" / "vendor" / f"mathjax-{publish.MATHJAX_VERSION}.tgz"

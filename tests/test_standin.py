@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from imulib.datacards import card as data_card
 from imulib.error_model import white_noise_sigma
 from imulib.logs import read_log
 from imulib.standin import (
@@ -21,6 +20,7 @@ from imulib.standin import (
     TRUTH_COLUMNS,
     generate_all,
 )
+from imulib.tooling.datacards import card as data_card
 from imulib.units import STANDARD_GRAVITY_MPS2
 
 G = STANDARD_GRAVITY_MPS2
@@ -203,7 +203,9 @@ def test_cards_say_simulated_and_carry_the_parameters():
         assert "0.011" in card and "°/s/√Hz" in card  # L3GD20H noise density
         assert f"numpy {np.__version__}" in card
         path = CARDS / f"{name}.md"
-        assert path.exists(), f"data card {path} missing: run python -m imulib.datacards data"
+        assert path.exists(), (
+            f"data card {path} missing: run python -m imulib.tooling.datacards data"
+        )
         assert (
             path.read_text(encoding="utf-8").split("## Provenance")[0]
             == card.split("## Provenance")[0]

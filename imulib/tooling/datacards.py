@@ -3,7 +3,7 @@
 A card says what a stand-in is (simulated, what it stands in for), how it was made (seed,
 motion, every error-model parameter in datasheet and SI units, the package versions) and how
 to read it (files, columns, units). The cards are committed in ``data/standin/``; after a
-change to a stand-in, ``python -m imulib.datacards data`` rewrites them.
+change to a stand-in, ``python -m imulib.tooling.datacards data`` rewrites them.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import numpy as np
 import pandas as pd
 import scipy
 
-from .error_model import AccelErrorModel, white_noise_sigma
-from .standin import STANDINS, TRUTH_FORMAT, StandIn, write_atomic
-from .units import DEG_PER_S, MICRO_G, MILLI_G, STANDARD_GRAVITY_MPS2
+from ..error_model import AccelErrorModel, white_noise_sigma
+from ..standin import STANDINS, TRUTH_FORMAT, StandIn, write_atomic
+from ..units import DEG_PER_S, MICRO_G, MILLI_G, STANDARD_GRAVITY_MPS2
 
 __all__ = ["card", "write_cards"]
 
@@ -88,7 +88,7 @@ def card(s: StandIn) -> str:
 
     Examples
     --------
-    >>> from imulib.datacards import card
+    >>> from imulib.tooling.datacards import card
     >>> from imulib.standin import STANDINS
     >>> card(STANDINS["moving-2000"]).splitlines()[0]
     '# Stand-in dataset `moving-2000`'
@@ -224,7 +224,8 @@ def write_cards(data_dir) -> list[Path]:
 
 def _main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m imulib.datacards", description="Write the stand-in datasets' data cards."
+        prog="python -m imulib.tooling.datacards",
+        description="Write the stand-in datasets' data cards.",
     )
     parser.add_argument("data_dir", type=Path, help="data folder (cards go to <dir>/standin/)")
     args = parser.parse_args(argv)

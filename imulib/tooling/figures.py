@@ -3,7 +3,7 @@
 ``figures/FIGURES.csv`` is the machine-readable map: one row per thesis figure
 (Şekil 2.1 … 5.32) with columns ``figure,title,notebook,file,status,counterpart``
 (``counterpart``: the figure that runs the same analysis on real public data, if any). The README's
-table is generated from it (``python -m imulib.figures readme``), and the tests
+table is generated from it (``python -m imulib.tooling.figures readme``), and the tests
 check that the two agree.
 
 ``figures/MANIFEST.sha256`` holds the SHA-256 of every committed PNG: on a clean
@@ -15,10 +15,10 @@ refresh the manifest with ``make manifest`` and commit both.
 
 Command line::
 
-    python -m imulib.figures readme        # rewrite the README's figure table from FIGURES.csv
-    python -m imulib.figures manifest      # rewrite figures/MANIFEST.sha256 from figures/*.png
-    python -m imulib.figures check         # compare figures/*.png with the manifest (bytes)
-    python -m imulib.figures compare DIR   # compare DIR/*.png with figures/ (RMS, tolerance)
+    python -m imulib.tooling.figures readme       # the README's figure table from FIGURES.csv
+    python -m imulib.tooling.figures manifest     # figures/MANIFEST.sha256 from figures/*.png
+    python -m imulib.tooling.figures check        # figures/*.png against the manifest (bytes)
+    python -m imulib.tooling.figures compare DIR  # DIR/*.png against figures/ (RMS, tolerance)
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .checksums import read_manifest, sha256_of
-from .plotting import RMS_TOLERANCE, image_rms
+from ..checksums import read_manifest, sha256_of
+from ..plotting import RMS_TOLERANCE, image_rms
 
 __all__ = [
     "FIGURES_DIR",
@@ -41,7 +41,7 @@ __all__ = [
     "compare",
 ]
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FIGURES_DIR = ROOT / "figures"
 MAP_FILE = FIGURES_DIR / "FIGURES.csv"
 MANIFEST = FIGURES_DIR / "MANIFEST.sha256"

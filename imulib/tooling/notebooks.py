@@ -19,8 +19,8 @@ chatter) goes to ``build/executed/<chapter>.kernel.log``, shown only if the chap
 
 Command line::
 
-    python -m imulib.notebooks run notebooks/01-sensor.ipynb [...]
-    python -m imulib.notebooks run notebooks/05-allan.ipynb --output-dir out/ -p seed 7
+    python -m imulib.tooling.notebooks run notebooks/01-sensor.ipynb [...]
+    python -m imulib.tooling.notebooks run notebooks/05-allan.ipynb --output-dir out/ -p seed 7
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from pathlib import Path
 import nbformat
 from jupyter_client.manager import AsyncKernelManager
 
-from .plotting import RMS_TOLERANCE, image_rms
+from ..plotting import RMS_TOLERANCE, image_rms
 
 __all__ = [
     "KERNEL_NAME",
@@ -52,7 +52,7 @@ __all__ = [
 
 #: The Jupyter kernel the chapters name in their metadata (``make lab`` registers it).
 KERNEL_NAME = "imulib"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BUILD_DIR = ROOT / "build" / "executed"
 
 
@@ -273,7 +273,7 @@ def _run_one(nb: Path, parameters: dict, output_dir: Path | None) -> str:
 
 
 def _main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m imulib.notebooks")
+    parser = argparse.ArgumentParser(prog="python -m imulib.tooling.notebooks")
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="execute chapters")
     p_run.add_argument("notebooks", nargs="+", type=Path)

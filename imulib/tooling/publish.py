@@ -15,8 +15,8 @@ its handout.
 
 Command line::
 
-    python -m imulib.publish html [--teacher] [--out DIR] --mathjax mathjax-3.2.2.tgz
-    python -m imulib.publish handout [--out build/handout]
+    python -m imulib.tooling.publish html [--teacher] [--out DIR] --mathjax mathjax-3.2.2.tgz
+    python -m imulib.tooling.publish handout [--out build/handout]
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ __all__ = [
     "strip_answers",
 ]
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = ROOT / "notebooks"
 DOCS_DIR = ROOT / "docs"
 DATA_DIR = ROOT / "data"
@@ -451,7 +451,7 @@ def build_site(
 
 
 def _main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m imulib.publish")
+    parser = argparse.ArgumentParser(prog="python -m imulib.tooling.publish")
     parser.add_argument("what", choices=["html", "handout"])
     parser.add_argument("--out", type=Path)
     parser.add_argument("--teacher", action="store_true", help="site with the answers")
