@@ -1,4 +1,4 @@
-"""The imulib command driven as a subprocess, on fixture logs (good and corrupt)."""
+"""The imulib command on fixture logs (good and corrupt): in-process, and as a real process."""
 
 import json
 import os
@@ -8,19 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import run_imulib as imulib  # in-process; test_the_real_command runs processes
 
 from imulib import error_model
 from imulib.sensors import sensor
 from imulib.units import STANDARD_GRAVITY_MPS2
-
-
-def imulib(*args, check=False):
-    proc = subprocess.run(
-        [sys.executable, "-m", "imulib", *map(str, args)], capture_output=True, text=True
-    )
-    if check:
-        assert proc.returncode == 0, proc.stderr
-    return proc
 
 
 def pololu_log(path, counts):
@@ -45,6 +37,23 @@ def test_help_and_usage_errors():
         assert imulib(command, "--help").returncode == 0
     bad = imulib("allan")  # missing FILE and --column
     assert bad.returncode == 2 and "required" in bad.stderr
+
+
+def test_the_real_command(tmp_path):
+    # What only a process shows (the other tests call imulib.cli.main in-process): the console
+    # script and `python -m imulib` start, the process exits with main()'s status (2 for a usage
+    # error, 1 for bad input) and stderr carries the message, not a traceback.
+    script = Path(sys.executable).with_name("imulib")  # pyproject's [project.scripts] entry
+    usage = subprocess.run([script, "allan"], capture_output=True, text=True)
+    assert usage.returncode == 2 and "required" in usage.stderr
+    assert "Traceback" not in usage.stderr
+    log = tmp_path / "bad.log"
+    log.write_text("A: 1 2 16384 M: 0 0 0\n" * 3 + "A: 1 zz 3 M: 0 0 0\n")
+    out = tmp_path / "o.csv"
+    argv = ["decode", log, "--format", "pololu", "--rate", "10", "-o", out]
+    bad = subprocess.run([sys.executable, "-m", "imulib", *argv], capture_output=True, text=True)
+    err = one_line_error(bad)
+    assert "line 4" in err and "'ay'" in err and str(log) in err and not out.exists()
 
 
 def test_decode_allan_kalman_chain(tmp_path, white_log):

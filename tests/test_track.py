@@ -1,12 +1,11 @@
-"""imulib track on every robot-arm recording, as a subprocess; and the kalman verdict."""
+"""imulib track on every robot-arm recording (in-process, see cli_run); the kalman verdict."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from cli_run import run_imulib as _run
 
 import imulib
 import imulib.attitude
@@ -14,12 +13,6 @@ from imulib import datasets
 from imulib.navigation import TRACK_COLUMNS
 
 ROBOT = [(b, n) for b, paths in datasets.ROBOT_FILES.items() for n in paths]
-
-
-def _run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "imulib", *map(str, args)], capture_output=True, text=True
-    )
 
 
 @pytest.mark.parametrize(("board", "n"), ROBOT)
