@@ -1,7 +1,8 @@
 """Acceleration to velocity and position: the trapezoid rule, on the record's own timestamps.
 
 The one integrator of the compendium. Chapter 3 teaches it (and shows this source);
-chapter 4 uses it for the Wiener model's "measured" velocity and position.
+chapter 2 uses it for the drift of a biased accelerometer at rest, chapter 4 for the Wiener
+model's "measured" velocity and position.
 """
 
 from __future__ import annotations
