@@ -5,7 +5,8 @@
 #   make lab       register the project's Jupyter kernel and open JupyterLab on notebooks/
 #   make data      verify data/ against its checksum manifest (re-extract the public recordings)
 #   make clean     delete everything generated (figures, stand-in data, executed copies, caches)
-#   make manifest  record the current figures as the reference (after an intended change)
+#   make manifest  record the current figures as the reference (after an intended change;
+#                  one smaller than the figure tolerance needs `make figures REWRITE=1` first)
 #   make bench     benchmarks against filterpy/allantools -> benchmarks/results.json
 #   make html      the student book site (no answers) in build/site, from the executed chapters
 #   make html-teacher  the same with the answers, in build/site-teacher
@@ -56,7 +57,7 @@ data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
 
 figures: $(STAMP) data
-	$(PY) -m imulib.tooling.notebooks run --jobs $(JOBS) $(NOTEBOOKS)
+	$(if $(REWRITE),IMULIB_FIGURE_REWRITE=1) $(PY) -m imulib.tooling.notebooks run --jobs $(JOBS) $(NOTEBOOKS)
 	@$(PY) -m imulib.tooling.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
 
 manifest: $(STAMP)

@@ -25,6 +25,10 @@ Environment variables (set by the runner and the tests, not needed by a reader):
 ``IMULIB_FIGURE_LOG``
     a file to which :func:`save_figure` appends one JSON line per figure saved: its name,
     what happened (``new``, ``identical``, ``kept``, ``written``) and the RMS difference.
+``IMULIB_FIGURE_REWRITE``
+    set (``make figures REWRITE=1``): write every figure that differs at all, within the
+    tolerance too — after an intended change smaller than the tolerance (``make manifest``
+    then records it).
 ``IMULIB_FIGURE_NUDGE``
     a relative size, e.g. ``1e-6``: before saving, every plotted y value is multiplied by
     ``1 + nudge·u`` with ``u`` a seeded uniform draw in [−1, 1]. The tests use it to make the
@@ -220,7 +224,8 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
     if target.is_file():
         old = target.read_bytes()
         rms = 0.0 if old == png else image_rms(old, png)
-        status = "identical" if old == png else "kept" if rms <= RMS_TOLERANCE else "written"
+        keep = rms <= RMS_TOLERANCE and not os.environ.get("IMULIB_FIGURE_REWRITE")
+        status = "identical" if old == png else "kept" if keep else "written"
     if status in ("new", "written"):
         partial = target.with_name(f".{target.name}.partial")
         partial.write_bytes(png)

@@ -266,3 +266,22 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
     changed = run("-p", "colour", "C3")
     assert re.search(r"changed  fig-x\.png: RMS [\d.]+ > 0\.25", changed.stdout), changed.stdout
     assert figure.read_bytes() != committed[0] and nb_path.read_bytes() != committed[1]
+
+
+def test_rewrite_writes_a_change_within_the_tolerance(tmp_path, monkeypatch):
+    # After an intended change smaller than the tolerance, `make figures REWRITE=1` must let it
+    # reach the file (otherwise the committed figure would silently stay the old rendering).
+    monkeypatch.setenv("IMULIB_FIGURE_LOG", str(tmp_path / "log.jsonl"))
+    monkeypatch.delenv("IMULIB_FIGURE_REWRITE", raising=False)
+    monkeypatch.delenv("IMULIB_FIGURE_NUDGE", raising=False)
+    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    committed = first.read_bytes()
+    monkeypatch.setenv("IMULIB_FIGURE_NUDGE", "1e-5")
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    assert first.read_bytes() == committed  # kept
+    monkeypatch.setenv("IMULIB_FIGURE_REWRITE", "1")
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    assert first.read_bytes() != committed
+    statuses = [e["status"] for e in _events(tmp_path / "log.jsonl", tmp_path)]
+    assert statuses == ["new", "kept", "written"]
+    plt.close("all")

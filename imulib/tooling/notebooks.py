@@ -12,6 +12,8 @@ On another CPU the figures can differ from the committed ones in the last bits (
 and :func:`run` does the same for the images embedded in the notebook: an image that
 equals the committed one within :data:`imulib.plotting.RMS_TOLERANCE` keeps its committed
 bytes. After the run, the command line lists every figure that really changed, with its RMS.
+With ``IMULIB_FIGURE_REWRITE`` set (``make figures REWRITE=1``) nothing is kept: an intended
+change smaller than the tolerance then reaches the files too.
 
 The kernels talk to the runner over IPC sockets, not TCP (so ipykernel has no reason to warn
 about unencrypted TCP), and what a kernel process prints outside the notebook (shutdown
@@ -220,7 +222,7 @@ def run(
     except Exception as e:  # the kernel died or did not start: its own output says why
         raise NotebookFailed(f"{notebook.name}: {type(e).__name__}: {e}{_tail(kernel_log)}") from e
     nb = strip_run_metadata(nbformat.read(scratch, as_version=4))
-    if output.is_file():
+    if output.is_file() and not os.environ.get("IMULIB_FIGURE_REWRITE"):
         keep_committed_images(nb, nbformat.read(output, as_version=4))
     output.parent.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, output)
@@ -243,7 +245,9 @@ def figure_report(log: Path) -> list[str]:
         return []
     events = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
     lines = [
-        f"changed  {e['file']}: RMS {e['rms']:.3f} > {RMS_TOLERANCE} (grey levels)"
+        f"changed  {e['file']}: RMS {e['rms']:.3f} "
+        + (f"> {RMS_TOLERANCE}" if e["rms"] > RMS_TOLERANCE else f"<= {RMS_TOLERANCE}, rewritten")
+        + " (grey levels)"
         for e in events
         if e["status"] == "written"
     ]
