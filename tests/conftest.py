@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Where the chapters executed by nbval in this session put their figures and their log.
 TEST_RUN_DIR = ROOT / "build" / "test"
 #: The relative perturbation of every plotted value during the test run (see above). Measured:
-#: 1e-12 changes the bytes of about half the figures (RMS ≤ 0.03 grey levels); 1e-9 already
+#: 1e-12 changes the bytes of 7 of the 66 figures (RMS ≤ 0.07 grey levels); 1e-9 already
 #: re-simplifies the flat dotted gain curve of Fig. 5.28 (RMS 6.4), far beyond any CPU's bits.
 FIGURE_NUDGE = 1e-12
 
