@@ -35,14 +35,19 @@ matplotlib.use("Agg")
 prefer_own_kernel()
 
 
+def seed_with_committed_figures(figures_dir: Path) -> None:
+    """Make ``figures_dir`` hold a copy of the committed PNGs, as a user's checkout does."""
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    for png in (ROOT / "figures").glob("*.png"):
+        shutil.copy2(png, figures_dir / png.name)
+
+
 def pytest_configure(config):
     if not getattr(config.option, "nbval", False):
         return
     figures = TEST_RUN_DIR / "figures"
     shutil.rmtree(TEST_RUN_DIR, ignore_errors=True)
-    figures.mkdir(parents=True)
-    for png in (ROOT / "figures").glob("*.png"):
-        shutil.copy2(png, figures / png.name)
+    seed_with_committed_figures(figures)
     # Inherited by the kernels nbval starts.
     os.environ["IMULIB_FIGURES_DIR"] = str(figures)
     os.environ["IMULIB_FIGURE_LOG"] = str(TEST_RUN_DIR / "figures.jsonl")

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import nbformat
 import numpy as np
 import pytest
-from conftest import FIGURE_NUDGE, TEST_RUN_DIR
+from conftest import FIGURE_NUDGE, TEST_RUN_DIR, seed_with_committed_figures
 
 from imulib import plotting
 from imulib.tooling import figures, notebooks
@@ -103,7 +103,7 @@ def regenerated(request, tmp_path_factory):
         return TEST_RUN_DIR / "figures", TEST_RUN_DIR / "figures.jsonl"
     run_dir = tmp_path_factory.mktemp("figure-run")
     out, log = run_dir / "figures", run_dir / "figures.jsonl"
-    shutil.copytree(figures.FIGURES_DIR, out, ignore=shutil.ignore_patterns("*.csv", "*.sha256"))
+    seed_with_committed_figures(out)
     env = {"IMULIB_FIGURE_LOG": str(log), "IMULIB_FIGURE_NUDGE": repr(FIGURE_NUDGE)}
     with pytest.MonkeyPatch.context() as mp:
         for key, value in env.items():

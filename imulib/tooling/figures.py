@@ -30,6 +30,7 @@ from pathlib import Path
 
 from ..checksums import read_manifest, sha256_of
 from ..plotting import RMS_TOLERANCE, image_rms
+from . import ROOT
 
 __all__ = [
     "FIGURES_DIR",
@@ -41,7 +42,6 @@ __all__ = [
     "compare",
 ]
 
-ROOT = Path(__file__).resolve().parents[2]
 FIGURES_DIR = ROOT / "figures"
 MAP_FILE = FIGURES_DIR / "FIGURES.csv"
 MANIFEST = FIGURES_DIR / "MANIFEST.sha256"

@@ -41,6 +41,7 @@ import nbformat
 from jupyter_client.manager import AsyncKernelManager
 
 from ..plotting import RMS_TOLERANCE, image_rms
+from . import ROOT
 
 __all__ = [
     "KERNEL_NAME",
@@ -54,7 +55,6 @@ __all__ = [
 
 #: The Jupyter kernel the chapters name in their metadata (``make lab`` registers it).
 KERNEL_NAME = "imulib"
-ROOT = Path(__file__).resolve().parents[2]
 BUILD_DIR = ROOT / "build" / "executed"
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import nbformat
 
+from . import ROOT
 from .figures import FIGURES_DIR, STATUSES, read_map
 
 __all__ = [
@@ -47,7 +48,6 @@ __all__ = [
     "strip_answers",
 ]
 
-ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = ROOT / "notebooks"
 DOCS_DIR = ROOT / "docs"
 DATA_DIR = ROOT / "data"
