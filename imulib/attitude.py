@@ -2,23 +2,27 @@
 
 This is the "nonlinear model" the thesis names as future work (chapter 6). The state is the
 orientation quaternion q (scalar first, the rotation taking sensor-frame vectors into the
-navigation frame, z up) and the gyro bias b (rad/s). The filter carries the *error* state
-δx = [δθ, δb] (six components; δθ a small rotation in the sensor frame, q_true = q ⊗ Exp(δθ)),
-so the covariance stays 6×6 and the quaternion keeps unit length (Sola 2017, §7; Markley &
-Crassidis 2014, §6.2).
+navigation frame, z up), the gyro bias b (rad/s) and the accelerometer bias β (m/s²). The
+filter carries the *error* state δx = [δθ, δb, δβ] (nine components; δθ a small rotation in the
+sensor frame, q_true = q ⊗ Exp(δθ)), so the covariance stays 9×9 and the quaternion keeps unit
+length (Sola 2017, §7; Markley & Crassidis 2014, §6.2). The accelerometer bias is the thesis's
+deterministic error (eq. 3.3) estimated on the fly: at rest it cannot be told from a tilt, but
+once the sensor turns, gravity moves across the sensor axes and the bias stays put; with
+``accel_bias0_std=0`` (the default) it is held at zero and the filter is the six-state one.
 
 Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
 
-    ω̂ = ω_m − b,   q ← q ⊗ Exp(ω̂ Δt),   b ← b                     (Sola 2017, eq. 260)
-    F = [[Exp(ω̂ Δt)ᵀ, −I Δt], [0, I]]                                (Sola 2017, eq. 269)
-    Q = diag(σ_g² Δt I, σ_b² Δt I)                                  (Sola 2017, eq. 273)
+    ω̂ = ω_m − b,   q ← q ⊗ Exp(ω̂ Δt),   b ← b,   β ← β              (Sola 2017, eq. 260)
+    F = [[Exp(ω̂ Δt)ᵀ, −I Δt, 0], [0, I, 0], [0, 0, I]]              (Sola 2017, eq. 269)
+    Q = diag(σ_g² Δt I, σ_b² Δt I, σ_β² Δt I)                       (Sola 2017, eq. 273)
     P ← F P Fᵀ + Q
 
 Accelerometer update: at low acceleration the sensor reads the specific force of gravity,
 
-    h(q) = R(q)ᵀ [0, 0, g],   H = [[h(q)]×, 0]                       (Sola 2017, eq. 279)
-    S = H P Hᵀ + R_a,   K = P Hᵀ S⁻¹,   δx = K (f_m − h(q))
-    q ← q ⊗ Exp(δθ),   b ← b + δb,   P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ  (Joseph form)
+    h(q, β) = R(q)ᵀ [0, 0, g] + β,   H = [[R(q)ᵀ g e_z]×, 0, I]       (Sola 2017, eq. 279)
+    S = H P Hᵀ + R_a,   K = P Hᵀ S⁻¹,   δx = K (f_m − h(q, β))
+    q ← q ⊗ Exp(δθ),   b ← b + δb,   β ← β + δβ,
+    P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ                           (Joseph form)
 
 R_a = σ_a² I is inflated by the squared departure of |f_m| from g (the body's own acceleration
 is a measurement error for this model). Gravity fixes the two tilt angles (roll, pitch) and the
@@ -138,10 +142,12 @@ class AttitudeResult:
         Orientation after each sample's update, scalar first, sensor → navigation.
     bias : ndarray, shape (N, 3)
         Gyro bias estimate, rad/s.
-    P : ndarray, shape (N, 6, 6)
-        Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²)].
+    P : ndarray, shape (N, 9, 9)
+        Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²), δβ ((m/s²)²)].
     nis : ndarray, shape (N,)
         Normalised innovation squared of each accelerometer update (3 degrees of freedom).
+    accel_bias : ndarray, shape (N, 3), optional
+        Accelerometer bias estimate β, m/s², sensor axes (zeros if not estimated).
     """
 
     t_s: np.ndarray
@@ -149,6 +155,14 @@ class AttitudeResult:
     bias: np.ndarray
     P: np.ndarray
     nis: np.ndarray
+    accel_bias: np.ndarray | None = None
+
+    def accel_bias_cov_nav(self) -> np.ndarray:
+        """(N, 3, 3) covariance of the accelerometer bias seen in the navigation frame, (m/s²)²."""
+        if self.P.shape[-1] < 9:
+            return np.zeros((len(self.t_s), 3, 3))
+        R = quat_to_matrix(self.q)
+        return R @ self.P[:, 6:9, 6:9] @ np.swapaxes(R, -1, -2)
 
     def tilt_cov(self) -> np.ndarray:
         """(N, 2, 2) covariance of the tilt error in navigation-frame x, y, rad²."""
@@ -199,31 +213,32 @@ def _rotmat(q):
     )
 
 
-def propagate(q, b, P, omega, dt, gyro_noise, bias_walk):
-    """One propagation step: quaternion, bias, error covariance (module docstring).
+def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0):
+    """One propagation step: quaternion, gyro bias, error covariance (module docstring).
 
-    Returns q, b, P, F, Q.
+    Returns q, b, P, F, Q (9 × 9).
     """
     dq = _qexp((omega - b) * dt)
-    F = np.eye(6)
+    F = np.eye(9)
     F[:3, :3] = _rotmat(dq).T
-    F[:3, 3:] = -dt * np.eye(3)
-    Q = np.diag([gyro_noise**2 * dt] * 3 + [bias_walk**2 * dt] * 3)
+    F[:3, 3:6] = -dt * np.eye(3)
+    Q = np.diag([gyro_noise**2 * dt] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3)
     q = _qmul(q, dq)
     return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
 
 
-def accel_model(q, g):
-    """h(q) = R(q)ᵀ [0, 0, g] and its Jacobian H = [[h]×, 0] with respect to the error state."""
-    h = g * _rotmat(q)[2]  # R^T e_z = third row of R
-    H = np.zeros((3, 6))
-    H[:, :3] = skew(h)
-    return h, H
+def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0)):
+    """h(q, β) = R(q)ᵀ [0, 0, g] + β and its Jacobian H = [[R(q)ᵀ g e_z]×, 0, I]."""
+    gravity = g * _rotmat(q)[2]  # R^T e_z = third row of R
+    H = np.zeros((3, 9))
+    H[:, :3] = skew(gravity)
+    H[:, 6:] = np.eye(3)
+    return gravity + accel_bias, H
 
 
-def update(q, b, P, f, accel_noise, g):
-    """One accelerometer update (module docstring); returns q, b, P, NIS."""
-    h, H = accel_model(q, g)
+def update(q, b, beta, P, f, accel_noise, g):
+    """One accelerometer update (module docstring); returns q, b, β, P, NIS."""
+    h, H = accel_model(q, g, beta)
     var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
     HP = H @ P
     S = HP @ H.T + var * np.eye(3)
@@ -232,9 +247,9 @@ def update(q, b, P, f, accel_noise, g):
     nu = f - h
     dx = K @ nu
     q = _qmul(q, _qexp(dx[:3]))
-    IKH = np.eye(6) - K @ H
+    IKH = np.eye(9) - K @ H
     P = IKH @ P @ IKH.T + var * (K @ K.T)
-    return q / np.linalg.norm(q), b + dx[3:], P, float(nu @ S_inv @ nu)
+    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:], P, float(nu @ S_inv @ nu)
 
 
 def attitude_ekf(
@@ -248,6 +263,8 @@ def attitude_ekf(
     tilt0_std: float = np.deg2rad(2.0),
     heading0_std: float = 0.0,
     bias0_std: float = np.deg2rad(1.0),
+    accel_bias0_std: float = 0.0,
+    accel_bias_walk: float = 0.0,
     q0=None,
     init_samples: int = 10,
     g: float = STANDARD_GRAVITY_MPS2,
@@ -272,6 +289,12 @@ def attitude_ekf(
     tilt0_std, heading0_std, bias0_std : float
         Initial standard deviations, rad and rad/s. Heading 0: the navigation frame's x axis
         is defined as the sensor's initial heading.
+    accel_bias0_std : float
+        Prior σ of the accelerometer bias β, m/s² (per axis). 0: β is not estimated (held at 0).
+        The datasheets' zero-g offsets (LSM303D ±60 mg, MPU-6050 ±50–80 mg typical) give
+        ≈ 0.5 m/s².
+    accel_bias_walk : float
+        Random walk of β, m/s²/√s.
     q0 : (4,) array_like, optional
         Initial orientation; default from the mean of the first ``init_samples``
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
@@ -293,18 +316,21 @@ def attitude_ekf(
     if not (np.isfinite(omega).all() and np.isfinite(f).all()):
         raise ValueError("gyro and accel must be finite (drop bad samples first)")
     q = quat_from_accel(f[:init_samples].mean(axis=0)) if q0 is None else np.asarray(q0, float)
-    b = np.zeros(3)
+    b, beta = np.zeros(3), np.zeros(3)
     # initial δθ covariance: tilt in nav x, y and heading about nav z, rotated to sensor frame
     R0 = quat_to_matrix(q)
-    P = np.zeros((6, 6))
+    P = np.zeros((9, 9))
     P[:3, :3] = R0.T @ np.diag([tilt0_std**2, tilt0_std**2, heading0_std**2]) @ R0
-    P[3:, 3:] = np.eye(3) * bias0_std**2
-    qs, bs, Ps, nis = (np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 6, 6)), np.empty(n))
-    q, b, P, nis[0] = update(q, b, P, f[0], accel_noise, g)
-    qs[0], bs[0], Ps[0] = q, b, P
+    P[3:6, 3:6] = np.eye(3) * bias0_std**2
+    P[6:, 6:] = np.eye(3) * accel_bias0_std**2
+    qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+    Ps, nis = np.empty((n, 9, 9)), np.empty(n)
+    q, b, beta, P, nis[0] = update(q, b, beta, P, f[0], accel_noise, g)
+    qs[0], bs[0], betas[0], Ps[0] = q, b, beta, P
     for k in range(1, n):
         # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
-        q, b, P, _, _ = propagate(q, b, P, omega[k - 1], t[k] - t[k - 1], gyro_noise, bias_walk)
-        q, b, P, nis[k] = update(q, b, P, f[k], accel_noise, g)
-        qs[k], bs[k], Ps[k] = q, b, P
-    return AttitudeResult(t_s=t, q=qs, bias=bs, P=Ps, nis=nis)
+        dt = t[k] - t[k - 1]
+        q, b, P, _, _ = propagate(q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk)
+        q, b, beta, P, nis[k] = update(q, b, beta, P, f[k], accel_noise, g)
+        qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
+    return AttitudeResult(t_s=t, q=qs, bias=bs, P=Ps, nis=nis, accel_bias=betas)

@@ -1,21 +1,24 @@
 """Gravity removal and position: the thesis's Wiener model on real motion, with ZUPTs.
 
-After :func:`imulib.attitude.attitude_ekf` the specific force is rotated into the navigation
-frame (z up) and gravity removed, a_n = R(q) f − [0, 0, g] (Titterton & Weston 2004, eq. 3.28
-at low speed). Each axis then runs the thesis's constant-acceleration ("Wiener") model
-(thesis eqs. 4.22–4.31) with each sample's own Δt: F and Q are rebuilt per step by
-:func:`imulib.models.constant_acceleration`. The measurement variance of a_n is honest about
-the attitude and the accelerometer's deterministic errors: R_k = σ_a² + g² (σ_tilt,k² + σ_s²)
-(a tilt error δ leaks g·δ of gravity into the horizontal axes; a scale or misalignment error
-σ_s leaks g·σ_s into any axis once the sensor has turned).
+After :func:`imulib.attitude.attitude_ekf` the specific force, less the filter's accelerometer
+bias estimate, is rotated into the navigation frame (z up) and gravity removed,
+a_n = R(q)(f − β) − [0, 0, g] (Titterton & Weston 2004, eq. 3.28 at low speed). Each axis then
+runs the thesis's constant-acceleration ("Wiener") model (thesis eqs. 4.22–4.31) with each
+sample's own Δt (F and Q are the closed forms of :func:`imulib.models.constant_acceleration`,
+:func:`wiener_steps`), augmented by one state: the slowly varying error ℓ of a_n — gravity
+leaked by the attitude error (a tilt δ leaks g·δ into the horizontal axes) and what remains of
+the accelerometer's bias and scale errors — a Gauss–Markov process whose σ comes from the
+attitude filter's own covariance (:func:`leaked_gravity_std`). Treated as white noise, as a
+plain Wiener filter would, this error averages out in the filter's mind while in fact it is
+integrated twice; the position σ is then far too narrow.
 
 Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself says it is still
-(gyro norm and the departure of |f| from g both small over a window), velocity is measured as
-0 with a small variance. Position is never measured, so its σ keeps growing between stops.
+(no rotation, and no more accelerometer scatter than at the record's initial rest: a moving
+machine vibrates), velocity and acceleration are measured as 0, which also measures ℓ.
+Position is never measured, so its σ keeps growing between stops.
 
 The loop is written out here (one step at a time) rather than calling
-:func:`imulib.kalman.run`, whose models have one fixed Δt; F and Q per step are the closed
-forms of :func:`imulib.models.constant_acceleration`, vectorised (:func:`wiener_steps`).
+:func:`imulib.kalman.run`: the zero-velocity pseudo-measurements come and go mid-record.
 
 References
 ----------
@@ -35,15 +38,20 @@ from .attitude import AttitudeResult, quat_to_matrix
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
-    "PositionResult", "TRACK_COLUMNS", "nav_acceleration", "detect_still", "wiener_position",
-    "wiener_steps",
+    "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "LEAK_DEFAULTS", "nav_acceleration",
+    "detect_still", "leaked_gravity_std", "wiener_position", "wiener_steps",
     "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
 
 def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVITY_MPS2):
-    """Kinematic acceleration in the navigation frame, R(q) f − [0, 0, g], m/s², (N, 3)."""
+    """Kinematic acceleration in the navigation frame, R(q)(f − β) − [0, 0, g], m/s², (N, 3).
+
+    β is the attitude filter's accelerometer bias estimate (zero if it did not estimate one).
+    """
     f = np.asarray(accel_mps2, float)
+    if att.accel_bias is not None:
+        f = f - att.accel_bias
     return np.einsum("nij,nj->ni", quat_to_matrix(att.q), f) - [0.0, 0.0, g]
 
 
@@ -52,25 +60,63 @@ def detect_still(
     gyro_rads,
     accel_mps2,
     *,
-    window_s: float = 0.3,
-    gyro_max: float = np.deg2rad(3.0),
-    accel_max: float = 0.3,
-    g: float = STANDARD_GRAVITY_MPS2,
+    window_s: float = 0.2,
+    gyro_max: float = np.deg2rad(5.0),
+    vibration_ratio: float = 2.0,
+    rest_s: float = 0.5,
 ) -> np.ndarray:
     """Samples at which the sensor is still, from the sensor alone (boolean, (N,)).
 
-    Still: over the ``window_s`` centred on the sample, the largest gyro norm is below
-    ``gyro_max`` (rad/s) and the largest | |f| − g | below ``accel_max`` (m/s²). The window is
-    in time, so irregular sampling is handled.
+    A constant velocity and rest give the same mean specific force and zero rate, so no
+    inertial detector can tell them apart by their means (Skog et al. 2010). What differs
+    on a machine is vibration: while its motors drive it, the accelerometer's scatter
+    rises. Still: over the ``window_s`` centred on the sample, (1) every gyro norm is below
+    ``gyro_max`` (rad/s) and (2) the accelerometer's variance (summed over the axes) is at
+    most ``vibration_ratio``² times its variance over the record's first ``rest_s`` (which
+    must be at rest: the record's own noise floor, so no sensor-specific threshold). The
+    windows are in time, so irregular sampling is handled.
     """
     t = np.asarray(t_s, float)
-    wn = np.linalg.norm(np.asarray(gyro_rads, float), axis=1)
-    an = np.abs(np.linalg.norm(np.asarray(accel_mps2, float), axis=1) - g)
-    quiet = (wn < gyro_max) & (an < accel_max)
+    w = np.asarray(gyro_rads, float)
+    f = np.asarray(accel_mps2, float)
     lo = np.searchsorted(t, t - window_s / 2)
     hi = np.searchsorted(t, t + window_s / 2, side="right")
-    c = np.concatenate([[0], np.cumsum(~quiet)])
-    return (c[hi] - c[lo]) == 0
+    count = (hi - lo)[:, None]
+    s1 = np.concatenate([np.zeros((1, 3)), np.cumsum(f, axis=0)])
+    s2 = np.concatenate([np.zeros((1, 3)), np.cumsum(f * f, axis=0)])
+    mean = (s1[hi] - s1[lo]) / count
+    variance = np.clip((s2[hi] - s2[lo]) / count - mean**2, 0.0, None).sum(axis=1)
+    floor = np.median(variance[t < t[0] + rest_s])
+    turning = np.concatenate([[0], np.cumsum(np.linalg.norm(w, axis=1) >= gyro_max)])
+    return ((turning[hi] - turning[lo]) == 0) & (variance <= vibration_ratio**2 * floor)
+
+
+def leaked_gravity_std(
+    att: AttitudeResult,
+    *,
+    tilt_fraction: float = 0.5,
+    scale_std: float = 0.01,
+    g: float = STANDARD_GRAVITY_MPS2,
+) -> np.ndarray:
+    """σ of the slowly varying error of :func:`nav_acceleration`, per axis, m/s², (N, 3).
+
+    A tilt error δ leaks g·δ of gravity into the horizontal axes; the accelerometer bias
+    left after the attitude filter's estimate adds its own (navigation-frame) variance; a
+    scale or misalignment error σ_s leaks g·σ_s into the vertical. ``tilt_fraction`` is
+    the part of the attitude filter's tilt σ that is such a slow error: the rest is the
+    robot's own acceleration that the filter's σ_a covers, which is white at this scale.
+    """
+    tilt = att.tilt_cov()
+    beta = att.accel_bias_cov_nav()
+    var = np.stack(
+        [
+            (tilt_fraction * g) ** 2 * tilt[:, 0, 0] + beta[:, 0, 0],
+            (tilt_fraction * g) ** 2 * tilt[:, 1, 1] + beta[:, 1, 1],
+            beta[:, 2, 2] + (scale_std * g) ** 2,
+        ],
+        axis=1,
+    )
+    return np.sqrt(var)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,9 +126,10 @@ class PositionResult:
     Attributes
     ----------
     t_s : (N,)
-    x : (N, 3, 3)
-        [position m, velocity m/s, acceleration m/s²] per axis after each update.
-    std : (N, 3, 3)
+    x : (N, 3, 4)
+        [position m, velocity m/s, acceleration m/s², leaked gravity m/s²] per axis after
+        each update.
+    std : (N, 3, 4)
         Their standard deviations.
     zupt : (N,) bool
         Samples at which a zero-velocity update was applied.
@@ -109,38 +156,48 @@ def wiener_position(
     t_s,
     a_nav,
     *,
-    tilt_std=None,
+    leak_std=None,
+    leak_tau_s: float = 20.0,
     jerk_psd: float = 1.0,
     accel_noise: float = 0.3,
     still=None,
     zupt_std: float = 0.005,
+    still_accel_std: float = 0.1,
     rest_s: float = 0.5,
-    scale_std: float = 0.02,
-    g: float = STANDARD_GRAVITY_MPS2,
 ) -> PositionResult:
-    """Per-axis Wiener (constant-acceleration) filter with the record's own time steps.
+    """Per-axis Wiener (constant-acceleration) filter with a leaked-gravity state and ZUPTs.
+
+    Per axis the state is [p, v, a, ℓ]: the thesis's model 2 (eqs. 4.22–4.31) for p, v, a
+    with each sample's own Δt, and ℓ the slowly varying error of the measured acceleration
+    (gravity leaked by the attitude error, the accelerometer's remaining bias), a first-order
+    Gauss–Markov process, ℓ_{k+1} = φ ℓ_k + w_k, φ = exp(−Δt/τ), whose stationary σ follows
+    ``leak_std`` (:func:`leaked_gravity_std`). The measurement is z = a + ℓ + v. Because ℓ is
+    correlated in time, its effect on position is integrated twice instead of averaging out:
+    the position σ grows with it (a white-noise R cannot do that, and its σ is then too narrow).
+
+    At a still sample (``still``, and every sample in the first ``rest_s``, which must be at
+    rest), v = 0 (σ ``zupt_std``) and a = 0 (σ ``still_accel_std``) are measured: the zero-
+    velocity update, which also makes ℓ observable (at rest, the measurement is ℓ).
 
     Parameters
     ----------
     t_s : (N,) array_like
     a_nav : (N, 3) array_like
         Navigation-frame acceleration, m/s² (:func:`nav_acceleration`).
-    tilt_std : (N,) array_like, optional
-        Tilt σ of the attitude filter, rad: adds (g σ)² to the horizontal axes' R.
+    leak_std : (N, 3) or (N,) array_like or float, optional
+        Stationary σ of ℓ, m/s²; None: ℓ is not modelled (held at 0).
+    leak_tau_s : float
+        Correlation time τ of ℓ, s.
     jerk_psd : float
         Power spectral density of the white jerk, m²/s⁵ (thesis eq. 4.31, continuous form).
     accel_noise : float
-        σ of the acceleration measurement, m/s² (accelerometer noise and bias).
+        σ of the white part of the acceleration measurement, m/s².
     still : (N,) bool, optional
-        Samples for a zero-velocity update (:func:`detect_still`); None: no ZUPTs.
-    zupt_std : float
-        σ of the zero-velocity pseudo-measurement, m/s.
-    scale_std : float
-        Relative σ of the accelerometer's scale and misalignment errors: adds (g σ)² to R on
-        every axis (once the sensor has turned, they leak gravity into all three).
+        Samples for a zero-velocity update (:func:`detect_still`); None: only the first rest.
+    zupt_std, still_accel_std : float
+        σ of the zero-velocity (m/s) and zero-acceleration (m/s²) pseudo-measurements.
     rest_s : float
-        Length of the rest at the start of the record, s: the mean of ``a_nav`` over it is
-        removed (the record must start still).
+        Length of the rest at the start of the record, s.
 
     Returns
     -------
@@ -152,29 +209,35 @@ def wiener_position(
     a = np.asarray(a_nav, float)
     n = t.size
     still = np.zeros(n, bool) if still is None else np.asarray(still, bool)
-    tilt_var = np.zeros(n) if tilt_std is None else np.asarray(tilt_std, float) ** 2
-    # Level the record on its own start: the mean of a_nav over the first rest window (the
-    # accelerometer's bias and scale error on gravity, seen in the navigation frame).
-    rest = t < t[0] + rest_s
-    a = a - a[rest].mean(axis=0)
-    xs, stds, nis = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
-    F, Q = wiener_steps(np.diff(t), jerk_psd)
-    x = np.zeros(9)
-    x[2::3] = a[0]
-    P = np.diag([1e-6, 1e-6, accel_noise**2] * 3)
-    rows = np.eye(9)
+    still = still | (t < t[0] + rest_s)
+    leak = np.zeros((n, 3)) if leak_std is None else np.asarray(leak_std, float)
+    leak = np.broadcast_to(leak[:, None] if leak.ndim == 1 else leak, (n, 3))
+    F3, Q3 = wiener_steps(np.diff(t), jerk_psd)
+    phi = np.exp(-np.diff(t) / leak_tau_s)
+    x = np.zeros((3, 4))  # axis × [p, v, a, ℓ]
+    P = np.zeros((3, 4, 4))
+    P[:, 0, 0] = P[:, 1, 1] = 1e-6
+    P[:, 2, 2] = accel_noise**2
+    P[:, 3, 3] = leak[0] ** 2
+    xs, stds, nis = np.empty((n, 3, 4)), np.empty((n, 3, 4)), np.empty((n, 3))
+    F = np.eye(4)
+    measure_a, measure_v, measure_acc = np.array([0, 0, 1.0, 1.0]), np.eye(4)[1], np.eye(4)[2]
+    r_a = np.full(3, accel_noise**2)
     for k in range(n):
         if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
-            x = (F[k - 1] @ x.reshape(3, 3).T).T.ravel()
-            P = _blocks(F[k - 1]) @ P @ _blocks(F[k - 1]).T + _blocks(Q[k - 1])
-        # attitude and accelerometer scale errors leak gravity into every axis
-        r = accel_noise**2 + g**2 * (tilt_var[k] + scale_std**2)
-        for axis in range(3):
-            x, P, nis[k, axis] = _scalar_update(x, P, rows[3 * axis + 2], a[k, axis], r)
-            if still[k]:
-                x, P, _ = _scalar_update(x, P, rows[3 * axis + 1], 0.0, zupt_std**2)
-        xs[k] = x.reshape(3, 3)
-        stds[k] = np.sqrt(np.diag(P)).reshape(3, 3)
+            F[:3, :3], F[3, 3] = F3[k - 1], phi[k - 1]
+            x = x @ F.T
+            P = F @ P @ F.T
+            P[:, :3, :3] += Q3[k - 1]
+            # keeps ℓ's variance on its (time-varying) stationary value: Q = σ_k² − φ² σ_{k−1}²
+            f2 = phi[k - 1] ** 2
+            P[:, 3, 3] += np.maximum(leak[k] ** 2 - f2 * leak[k - 1] ** 2, (1 - f2) * leak[k] ** 2)
+        x, P, nis[k] = _scalar_update(x, P, measure_a, a[k], r_a)
+        if still[k]:
+            x, P, _ = _scalar_update(x, P, measure_v, 0.0, zupt_std**2)
+            x, P, _ = _scalar_update(x, P, measure_acc, 0.0, still_accel_std**2)
+        xs[k] = x
+        stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
     return PositionResult(t_s=t, x=xs, std=stds, zupt=still, nis=nis)
 
 
@@ -198,22 +261,20 @@ def wiener_steps(dt, jerk_psd: float):
     return F, Q
 
 
-def _blocks(block):
-    """Three copies of a per-axis 3×3 block on the diagonal (state x, vx, ax, y, …)."""
-    out = np.zeros((9, 9))
-    for i in range(3):
-        out[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
-    return out
-
-
 def _scalar_update(x, P, h, z, r):
-    """Kalman update with one scalar measurement z = h·x + v, v ~ N(0, r) (Joseph form)."""
+    """Kalman update of each axis with one scalar measurement z = h·x + v, v ~ N(0, r).
+
+    ``x`` (axes, n), ``P`` (axes, n, n), ``z`` and ``r`` scalars or (axes,); Joseph form.
+    Returns x, P and each axis's NIS.
+    """
+    r = np.broadcast_to(np.asarray(r, float), x.shape[:1])
     ph = P @ h
-    s = h @ ph + r
-    K = ph / s
-    nu = z - h @ x
-    IKH = np.eye(x.size) - np.outer(K, h)
-    return x + K * nu, IKH @ P @ IKH.T + np.outer(K, K) * r, nu * nu / s
+    s = ph @ h + r
+    K = ph / s[:, None]
+    nu = z - x @ h
+    IKH = np.eye(h.size) - K[:, :, None] * h
+    P = IKH @ P @ np.swapaxes(IKH, 1, 2) + r[:, None, None] * K[:, :, None] * K[:, None, :]
+    return x + K * nu[:, None], P, nu * nu / s
 
 
 #: Columns of :func:`track`'s output (the ``imulib track --csv`` contract).
@@ -227,7 +288,16 @@ _TRUTH_Q = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
 _TRUTH_P = ["truth_x_m", "truth_y_m", "truth_z_m"]
 
 
-def track(df, *, zupt: bool = True, attitude_options=None, position_options=None):
+#: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
+#: are for uncalibrated input): the accelerometer bias is estimated, with a prior of the order
+#: of the datasheets' zero-g offsets (LSM303D ±60 mg, MPU-6050 ±50–80 mg typical).
+ATTITUDE_DEFAULTS = {"accel_bias0_std": 0.5}
+LEAK_DEFAULTS = {"tilt_fraction": 0.5, "scale_std": 0.01}
+
+
+def track(
+    df, *, zupt: bool = True, attitude_options=None, leak_options=None, position_options=None
+):
     """The chapter's tracker on a log: attitude EKF, gravity removal, Wiener position + ZUPTs.
 
     Only the sensor columns (``ax_mps2 … gz_rads``, ``t_s``) are used to estimate; truth
@@ -251,12 +321,12 @@ def track(df, *, zupt: bool = True, attitude_options=None, position_options=None
 
     t = df["t_s"].to_numpy(float)
     f, w = df[_ACCEL].to_numpy(float), df[_GYRO].to_numpy(float)
-    att = attitude_ekf(t, w, f, **(attitude_options or {}))
+    att = attitude_ekf(t, w, f, **(ATTITUDE_DEFAULTS | (attitude_options or {})))
     still = detect_still(t, w, f) if zupt else None
+    leak = leaked_gravity_std(att, **(LEAK_DEFAULTS | (leak_options or {})))
     pos = wiener_position(
-        t, nav_acceleration(att, f), tilt_std=att.tilt_std(), still=still,
-        **(position_options or {}),
-    )  # fmt: skip
+        t, nav_acceleration(att, f), leak_std=leak, still=still, **(position_options or {})
+    )
     out = pd.DataFrame(
         np.column_stack([t, att.q, np.degrees(att.tilt_std()), pos.position, pos.position_std]),
         columns=list(TRACK_COLUMNS),

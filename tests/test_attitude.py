@@ -53,7 +53,7 @@ def test_static_tilt_converges_to_the_true_tilt_and_horizontal_bias(roll_deg):
     up = quat_to_matrix(q_true).T @ [0, 0, 1]  # gravity direction in sensor axes
     b_perp = res.bias[-1] - (res.bias[-1] @ up) * up
     np.testing.assert_allclose(b_perp, bias - (bias @ up) * up, atol=2e-4)
-    assert np.sqrt(up @ res.P[-1, 3:, 3:] @ up) > 0.5 * 0.05  # stays near its prior sigma
+    assert np.sqrt(up @ res.P[-1, 3:6, 3:6] @ up) > 0.5 * 0.05  # stays near its prior sigma
 
 
 def test_jacobians_against_finite_differences():
@@ -75,24 +75,55 @@ def test_one_step_filter_equals_filterpy_driven_with_the_same_model():
     t = np.cumsum(rng.uniform(0.005, 0.03, 50))
     gyro = rng.normal(scale=0.5, size=(50, 3))
     accel = rng.normal(scale=0.3, size=(50, 3)) + [0, 0, G]
-    opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8)
+    opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8, accel_bias0_std=0.3,
+                accel_bias_walk=1e-3)  # fmt: skip
     res = attitude_ekf(t, gyro, accel, **opts)
-    q, b, P = res.q[0], res.bias[0], res.P[0]
-    kf = KalmanFilter(dim_x=6, dim_z=3)
+    q, b, beta, P = res.q[0], res.bias[0], res.accel_bias[0], res.P[0]
+    kf = KalmanFilter(dim_x=9, dim_z=3)
     for k in range(1, 50):
-        q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3)
-        h, H = accel_model(q, G)
-        kf.x, kf.P = np.zeros(6), P
+        q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3, 1e-3)
+        h, H = accel_model(q, G, beta)
+        kf.x, kf.P = np.zeros(9), P
         kf.predict(F=F, Q=Q)
         var = 0.8**2 + (np.linalg.norm(accel[k]) - G) ** 2
         kf.update(accel[k] - h, R=np.eye(3) * var, H=H)
         q = quat_multiply(q, quat_exp(kf.x[:3]))
         q /= np.linalg.norm(q)
-        b = b + kf.x[3:]
+        b, beta = b + kf.x[3:6], beta + kf.x[6:]
         P = kf.P
         np.testing.assert_allclose(abs(q @ res.q[k]), 1.0, atol=1e-12)
         np.testing.assert_allclose(b, res.bias[k], atol=1e-12)
+        np.testing.assert_allclose(beta, res.accel_bias[k], atol=1e-12)
         np.testing.assert_allclose(P, res.P[k], rtol=1e-9, atol=1e-15)
+
+
+def test_accelerometer_bias_is_found_once_the_sensor_turns():
+    # A sensor that rests, then turns 90 deg about x and rests again, with a constant
+    # accelerometer bias beta. At rest alone beta cannot be told from a tilt (the first rest);
+    # after the turn gravity lies along another sensor axis and beta is observable (thesis
+    # eq. 3.3's bias, estimated on the fly): the filter must find it to 0.02 m/s^2 and the tilt
+    # to 0.1 deg. Along the turn axis x, which gravity never crosses, beta_x and the pitch
+    # stay confounded: its sigma is the combination of the two priors, 1/sigma^2 =
+    # 1/0.5^2 + 1/(g sigma_tilt0)^2 (the 2 deg default tilt prior), within 2 %.
+    beta = np.array([0.0, 0.3, -0.2])
+    dt, rate = 0.01, np.deg2rad(45.0)
+    t = np.arange(0, 30.0, dt)
+    turning = (t >= 10.0) & (t < 12.0)
+    gyro = np.where(turning[:, None], [rate, 0.0, 0.0], 0.0)
+    q = np.empty((t.size, 4))
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    for k in range(1, t.size):
+        q[k] = quat_multiply(q[k - 1], quat_exp(gyro[k - 1] * dt))
+    accel = np.einsum("nji,j->ni", quat_to_matrix(q), [0.0, 0.0, G]) + beta
+    res = attitude_ekf(t, gyro, accel, accel_noise=0.05, gyro_noise=1e-4, bias_walk=0.0,
+                       bias0_std=1e-6, accel_bias0_std=0.5)  # fmt: skip
+    assert np.abs(res.accel_bias[-1, 1:] - beta[1:]).max() < 0.02
+    combined = 1 / np.sqrt(1 / 0.5**2 + 1 / (G * np.deg2rad(2.0)) ** 2)
+    assert np.sqrt(res.P[-1, 6, 6]) == pytest.approx(combined, rel=0.02)
+    before = np.abs(res.accel_bias[int(9.0 / dt), 1:] - beta[1:]).max()
+    assert before > 0.1  # during the first rest the bias hides in the tilt
+    err = np.degrees(np.linalg.norm(tilt_error(res.q[-1:], q[-1:]), axis=1))[0]
+    assert err < 0.1
 
 
 def test_bad_input_is_refused():

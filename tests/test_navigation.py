@@ -23,7 +23,7 @@ def test_constant_acceleration_is_integrated_exactly_with_irregular_steps():
     rng = np.random.default_rng(5)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.002, 0.04, 800))])
     a = np.where(t[:, None] > 1.0, [0.2, -0.1, 0.05], 0.0)
-    res = navigation.wiener_position(t, a, jerk_psd=1e-6, accel_noise=1e-4, scale_std=0.0, g=G)
+    res = navigation.wiener_position(t, a, jerk_psd=1e-6, accel_noise=1e-4)
     moving = t - 1.0
     expected = 0.5 * np.array([0.2, -0.1, 0.05]) * moving[-1] ** 2
     np.testing.assert_allclose(res.position[-1], expected, rtol=0.01)
@@ -34,9 +34,12 @@ def test_nav_acceleration_removes_gravity_at_any_attitude():
     q = attitude.quat_exp([[0.3, -0.5, 1.1], [0.0, 0.0, 0.0]])
     f = np.einsum("nji,j->ni", attitude.quat_to_matrix(q), [0.0, 0.0, G])  # R^T g
     att = attitude.AttitudeResult(
-        t_s=np.zeros(2), q=q, bias=np.zeros((2, 3)), P=np.zeros((2, 6, 6)), nis=np.zeros(2)
-    )
-    np.testing.assert_allclose(navigation.nav_acceleration(att, f), 0.0, atol=1e-12)
+        t_s=np.zeros(2), q=q, bias=np.zeros((2, 3)), P=np.zeros((2, 9, 9)), nis=np.zeros(2),
+        accel_bias=np.tile([0.1, -0.2, 0.3], (2, 1)),
+    )  # fmt: skip
+    # the filter's accelerometer bias is removed before the rotation
+    f_biased = f + att.accel_bias
+    np.testing.assert_allclose(navigation.nav_acceleration(att, f_biased), 0.0, atol=1e-12)
 
 
 def test_detect_still_uses_time_windows():
@@ -44,9 +47,54 @@ def test_detect_still_uses_time_windows():
     w = np.zeros((t.size, 3))
     w[(t > 0.5) & (t < 0.6)] = [0.0, 0.0, 0.5]
     f = np.tile([0.0, 0.0, G], (t.size, 1))
-    still = navigation.detect_still(t, w, f, window_s=0.3)
+    still = navigation.detect_still(t, w, f, window_s=0.3, rest_s=0.3)
     assert not still[(t > 0.4) & (t < 0.7)].any()  # within half a window of the motion
     assert still[t > 0.8].all() and still[t < 0.3].all()
+
+
+def test_detect_still_tells_vibration_from_rest():
+    # A constant-velocity leg and rest have the same mean specific force and no rotation;
+    # the leg's motor vibration (accelerometer scatter 3x the rest's) must keep the ZUPT off,
+    # with the threshold taken from the record's own initial rest.
+    rng = np.random.default_rng(11)
+    t = np.arange(0, 6.0, 0.01)
+    moving = (t > 2.0) & (t < 4.0)
+    scatter = np.where(moving, 0.3, 0.1)[:, None]
+    f = [0.0, 0.0, G] + scatter * rng.normal(size=(t.size, 3))
+    still = navigation.detect_still(t, np.zeros((t.size, 3)), f, window_s=0.2, rest_s=0.5)
+    assert not still[(t > 2.1) & (t < 3.9)].any()
+    assert still[(t < 1.9) | (t > 4.1)].mean() > 0.95
+
+
+def test_position_sigma_is_honest_for_a_slowly_varying_leaked_gravity():
+    # Monte Carlo consistency (Bar-Shalom et al. 2001, §5.4): a still lead-in, then 6 s of
+    # motion whose measured acceleration carries a Gauss-Markov error l (sigma 0.05 m/s^2,
+    # tau 20 s) and white noise. Over 200 runs the position error at the end must be inside
+    # +-2 sigma about 95 % of the time (binomial 2-sigma band for 200 runs: 91.9-98.1 %), and
+    # without the leak state (l treated as absent) far less often.
+    rng = np.random.default_rng(13)
+    t = np.arange(0, 7.0, 0.02)
+    n, runs, sigma_l, tau = t.size, 200, 0.05, 20.0
+    inside = {True: 0, False: 0}
+    for _ in range(runs):
+        leak = np.empty(n)
+        leak[0] = sigma_l * rng.normal()
+        phi = np.exp(-0.02 / tau)
+        for k in range(1, n):
+            leak[k] = phi * leak[k - 1] + sigma_l * np.sqrt(1 - phi**2) * rng.normal()
+        a_true = np.where(t > 1.0, 0.2 * np.sin(t), 0.0)
+        p_true = np.concatenate([[0.0], np.cumsum(np.diff(t) * np.cumsum(a_true)[:-1] * 0.02)])
+        meas = a_true + leak + 0.05 * rng.normal(size=n)
+        a_nav = np.column_stack([meas, np.zeros(n), np.zeros(n)])
+        for modelled in (True, False):
+            res = navigation.wiener_position(
+                t, a_nav, leak_std=sigma_l if modelled else None, leak_tau_s=tau,
+                jerk_psd=1.0, accel_noise=0.05, rest_s=1.0,
+            )  # fmt: skip
+            err = res.position[-1, 0] - p_true[-1]
+            inside[modelled] += abs(err) < 2 * res.position_std[-1, 0]
+    assert 0.90 <= inside[True] / runs <= 0.99
+    assert inside[False] / runs < 0.7
 
 
 def test_gyro_calibration_recovers_a_known_scale_and_mounting():

@@ -15,6 +15,9 @@ from imulib.navigation import TRACK_COLUMNS
 ROBOT = [(b, n) for b, paths in datasets.ROBOT_FILES.items() for n in paths]
 
 
+TILT_BAND_TOO_WIDE = {("MPU6050RM3100", 4), ("MPU6500RM3100", 4)}
+
+
 @pytest.mark.parametrize(("board", "n"), ROBOT)
 def test_track_every_file(board, n, tmp_path):
     file = datasets.path(f"robot-{board.lower()}-path{n}")
@@ -29,13 +32,17 @@ def test_track_every_file(board, n, tmp_path):
     assert tuple(df.columns) == TRACK_COLUMNS and len(df) == summary["n"]
     np.testing.assert_allclose(np.linalg.norm(df[["qw", "qx", "qy", "qz"]], axis=1), 1, atol=1e-9)
     assert df[["x_m", "y_m", "z_m"]].iloc[0].abs().max() < 0.01  # relative to the first sample
-    # Tilt against the robot (uncalibrated input): RMS below 7 deg and max below 25 deg on
-    # every file (measured 3.6-5.4 deg RMS; MPU6050RM3100 path 1 has a ~21 deg excursion that
-    # every filter of chapter 6 shares). The 2-sigma share is inside the 70-99.5 % goal
-    # on 13 files; on MPU6500RM3100 path 4 (the smallest errors) it is 99.7 %, a band too wide:
-    # the upper bound here is 99.9 % so that this known miss is reported, not hidden.
+    # Tilt against the robot (uncalibrated input, the command's defaults): RMS below 7 deg and
+    # max below 25 deg on every file (measured 1.8-5.2 deg RMS; MPU6050RM3100 path 1 has a
+    # ~21 deg excursion that every filter of chapter 6 shares: its sensor stream misses ~0.4 s
+    # of a rotation). The 2-sigma share is inside the 70-99.5 % goal on 12 files; on the
+    # two with the smallest errors the band is too wide (99.7 and 99.98 %): listed, so that
+    # the known miss is reported and a fix shows up here.
     assert summary["tilt_rms_deg"] < 7 and summary["tilt_max_deg"] < 25
-    assert 0.70 <= summary["within_2sigma"]["tilt"] <= 0.999
+    if (board, n) in TILT_BAND_TOO_WIDE:
+        assert summary["within_2sigma"]["tilt"] > 0.995
+    else:
+        assert 0.70 <= summary["within_2sigma"]["tilt"] <= 0.995
     assert len(summary["position_rms_m"]) == 3
     assert set(summary["within_2sigma"]) == {"tilt", "x", "y", "z"}
     if not summary["attitude_nis"]["fits"]:
