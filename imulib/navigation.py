@@ -108,10 +108,12 @@ def leaked_gravity_std(
     """
     tilt = att.tilt_cov()
     beta = att.accel_bias_cov_nav()
+    # a rotation error δθ (navigation frame) leaks δθ × [0, 0, g] = g [δθ_y, −δθ_x, 0]:
+    # the tilt about y into x, the tilt about x into y
     var = np.stack(
         [
-            (tilt_fraction * g) ** 2 * tilt[:, 0, 0] + beta[:, 0, 0],
-            (tilt_fraction * g) ** 2 * tilt[:, 1, 1] + beta[:, 1, 1],
+            (tilt_fraction * g) ** 2 * tilt[:, 1, 1] + beta[:, 0, 0],
+            (tilt_fraction * g) ** 2 * tilt[:, 0, 0] + beta[:, 1, 1],
             beta[:, 2, 2] + (scale_std * g) ** 2,
         ],
         axis=1,
@@ -157,7 +159,7 @@ def wiener_position(
     a_nav,
     *,
     leak_std=None,
-    leak_tau_s: float = 20.0,
+    leak_tau_s: float = 60.0,
     jerk_psd: float = 1.0,
     accel_noise: float = 0.3,
     still=None,
