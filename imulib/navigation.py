@@ -118,7 +118,7 @@ def leaked_gravity_std(
         ],
         axis=1,
     )
-    return np.sqrt(var)
+    return np.sqrt(np.clip(var, 0.0, None))  # rounding can leave −1e-20 where a variance is 0
 
 
 @dataclass(frozen=True, eq=False)

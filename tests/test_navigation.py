@@ -42,6 +42,20 @@ def test_nav_acceleration_removes_gravity_at_any_attitude():
     np.testing.assert_allclose(navigation.nav_acceleration(att, f_biased), 0.0, atol=1e-12)
 
 
+def test_leaked_gravity_std_maps_each_tilt_axis_onto_the_other_horizontal_axis():
+    # A rotation error dtheta (navigation frame) leaks dtheta x [0, 0, g] = g [dtheta_y,
+    # -dtheta_x, 0]: a tilt sigma about nav x only must appear on the y axis, g * sigma * share,
+    # and the vertical carries the scale-error term g * sigma_s (closed forms).
+    q = attitude.quat_exp([[0.0, 0.0, 0.7]])  # any heading: the covariance is rotated to nav
+    R = attitude.quat_to_matrix(q)[0]
+    P = np.zeros((1, 9, 9))
+    P[0, :3, :3] = R.T @ np.diag([0.01**2, 0.0, 0.0]) @ R  # sigma 0.01 rad about nav x
+    att = attitude.AttitudeResult(t_s=np.zeros(1), q=q, bias=np.zeros((1, 3)), P=P,
+                                  nis=np.zeros(1), accel_bias=np.zeros((1, 3)))  # fmt: skip
+    leak = navigation.leaked_gravity_std(att, tilt_fraction=0.5, scale_std=0.01, g=G)
+    np.testing.assert_allclose(leak[0], [0.0, 0.5 * G * 0.01, 0.01 * G], atol=1e-12)
+
+
 def test_detect_still_uses_time_windows():
     t = np.concatenate([np.arange(0, 1, 0.01), 1.0 + np.arange(0, 1, 0.05)])
     w = np.zeros((t.size, 3))
