@@ -104,7 +104,7 @@ def leaked_gravity_std(
     left after the attitude filter's estimate adds its own (navigation-frame) variance; a
     scale or misalignment error σ_s leaks g·σ_s into the vertical. ``tilt_fraction`` is
     the part of the attitude filter's tilt σ that is such a slow error: the rest is the
-    robot's own acceleration that the filter's σ_a covers, which is white at this scale.
+    body's own acceleration that the filter's σ_a covers, which is white at this scale.
     """
     tilt = att.tilt_cov()
     beta = att.accel_bias_cov_nav()
