@@ -14,8 +14,12 @@ Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
 
     ω̂ = ω_m − b,   q ← q ⊗ Exp(ω̂ Δt),   b ← b,   β ← β              (Sola 2017, eq. 260)
     F = [[Exp(ω̂ Δt)ᵀ, −I Δt, 0], [0, I, 0], [0, 0, I]]              (Sola 2017, eq. 269)
-    Q = diag(σ_g² Δt I, σ_b² Δt I, σ_β² Δt I)                       (Sola 2017, eq. 273)
+    Q = diag((σ_g² + σ_s² |ω̂|²) Δt I, σ_b² Δt I, σ_β² Δt I)         (Sola 2017, eq. 273)
     P ← F P Fᵀ + Q
+
+σ_s is the gyro's remaining scale-factor and misalignment error (thesis eq. 3.3) as a relative σ:
+it turns a rotation by θ into an angle error of about σ_s θ, so it matters only while the sensor
+turns, and grows with the rate.
 
 Accelerometer update: at low acceleration the sensor reads the specific force of gravity,
 
@@ -213,16 +217,18 @@ def _rotmat(q):
     )
 
 
-def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0):
+def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
     """One propagation step: quaternion, gyro bias, error covariance (module docstring).
 
     Returns q, b, P, F, Q (9 × 9).
     """
-    dq = _qexp((omega - b) * dt)
+    rate = omega - b
+    dq = _qexp(rate * dt)
     F = np.eye(9)
     F[:3, :3] = _rotmat(dq).T
     F[:3, 3:6] = -dt * np.eye(3)
-    Q = np.diag([gyro_noise**2 * dt] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3)
+    angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
+    Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3)
     q = _qmul(q, dq)
     return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
 
@@ -265,6 +271,7 @@ def attitude_ekf(
     bias0_std: float = np.deg2rad(1.0),
     accel_bias0_std: float = 0.0,
     accel_bias_walk: float = 0.0,
+    gyro_scale_std: float = 0.0,
     q0=None,
     init_samples: int = 10,
     g: float = STANDARD_GRAVITY_MPS2,
@@ -295,6 +302,9 @@ def attitude_ekf(
         ≈ 0.5 m/s².
     accel_bias_walk : float
         Random walk of β, m/s²/√s.
+    gyro_scale_std : float
+        Relative σ_s of the gyro's remaining scale-factor and misalignment errors (after
+        calibration: how far calibrations of the same board disagree), dimensionless.
     q0 : (4,) array_like, optional
         Initial orientation; default from the mean of the first ``init_samples``
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
@@ -330,7 +340,9 @@ def attitude_ekf(
     for k in range(1, n):
         # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
         dt = t[k] - t[k - 1]
-        q, b, P, _, _ = propagate(q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk)
+        q, b, P, _, _ = propagate(
+            q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
+        )
         q, b, beta, P, nis[k] = update(q, b, beta, P, f[k], accel_noise, g)
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
     return AttitudeResult(t_s=t, q=qs, bias=bs, P=Ps, nis=nis, accel_bias=betas)

@@ -159,7 +159,7 @@ def wiener_position(
     a_nav,
     *,
     leak_std=None,
-    leak_tau_s: float = 60.0,
+    leak_tau_s: float = 200.0,
     jerk_psd: float = 1.0,
     accel_noise: float = 0.3,
     still=None,

@@ -32,6 +32,10 @@ def test_pure_rotation_at_constant_rate_matches_the_closed_form():
     # heading is unobservable: its sigma grows like sigma_g sqrt(t) (random walk)
     hs = res.heading_std()
     assert hs[-1] == pytest.approx(0.04 * np.sqrt(t[-1]), rel=0.02)
+    # a scale/misalignment sigma s adds (s |w|)^2 to the angle noise while turning
+    res = attitude_ekf(t, gyro, accel, bias0_std=1e-9, bias_walk=0.0, gyro_scale_std=0.05)
+    expected = np.sqrt(0.04**2 + (0.05 * 0.7) ** 2) * np.sqrt(t[-1])
+    assert res.heading_std()[-1] == pytest.approx(expected, rel=0.02)
 
 
 @pytest.mark.parametrize("roll_deg", [10.0, -35.0, 80.0])
@@ -76,12 +80,12 @@ def test_one_step_filter_equals_filterpy_driven_with_the_same_model():
     gyro = rng.normal(scale=0.5, size=(50, 3))
     accel = rng.normal(scale=0.3, size=(50, 3)) + [0, 0, G]
     opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8, accel_bias0_std=0.3,
-                accel_bias_walk=1e-3)  # fmt: skip
+                accel_bias_walk=1e-3, gyro_scale_std=0.02)  # fmt: skip
     res = attitude_ekf(t, gyro, accel, **opts)
     q, b, beta, P = res.q[0], res.bias[0], res.accel_bias[0], res.P[0]
     kf = KalmanFilter(dim_x=9, dim_z=3)
     for k in range(1, 50):
-        q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3, 1e-3)
+        q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3, 1e-3, 0.02)
         h, H = accel_model(q, G, beta)
         kf.x, kf.P = np.zeros(9), P
         kf.predict(F=F, Q=Q)
