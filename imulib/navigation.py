@@ -39,7 +39,8 @@ from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "LEAK_DEFAULTS", "nav_acceleration",
-    "detect_still", "leaked_gravity_std", "wiener_position", "wiener_steps",
+    "detect_still", "leaked_gravity_std", "simulate_leaked_gravity", "wiener_position",
+    "wiener_steps",
     "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
@@ -185,7 +186,8 @@ def wiener_position(
     ----------
     t_s : (N,) array_like
     a_nav : (N, 3) array_like
-        Navigation-frame acceleration, m/s² (:func:`nav_acceleration`).
+        Navigation-frame acceleration, m/s² (:func:`nav_acceleration`). Any number of
+        columns is accepted: each is filtered on its own (a Monte Carlo run can pass many).
     leak_std : (N, 3) or (N,) array_like or float, optional
         Stationary σ of ℓ, m/s²; None: ℓ is not modelled (held at 0).
     leak_tau_s : float
@@ -212,28 +214,27 @@ def wiener_position(
     n = t.size
     still = np.zeros(n, bool) if still is None else np.asarray(still, bool)
     still = still | (t < t[0] + rest_s)
-    leak = np.zeros((n, 3)) if leak_std is None else np.asarray(leak_std, float)
-    leak = np.broadcast_to(leak[:, None] if leak.ndim == 1 else leak, (n, 3))
+    m = a.shape[1]
+    leak = np.zeros((n, m)) if leak_std is None else np.asarray(leak_std, float)
+    leak = np.broadcast_to(leak[:, None] if leak.ndim == 1 else leak, (n, m))
     F3, Q3 = wiener_steps(np.diff(t), jerk_psd)
     phi = np.exp(-np.diff(t) / leak_tau_s)
-    x = np.zeros((3, 4))  # axis × [p, v, a, ℓ]
-    P = np.zeros((3, 4, 4))
+    x = np.zeros((m, 4))  # axis × [p, v, a, ℓ]
+    P = np.zeros((m, 4, 4))
     P[:, 0, 0] = P[:, 1, 1] = 1e-6
     P[:, 2, 2] = accel_noise**2
     P[:, 3, 3] = leak[0] ** 2
-    xs, stds, nis = np.empty((n, 3, 4)), np.empty((n, 3, 4)), np.empty((n, 3))
+    xs, stds, nis = np.empty((n, m, 4)), np.empty((n, m, 4)), np.empty((n, m))
     F = np.eye(4)
     measure_a, measure_v, measure_acc = np.array([0, 0, 1.0, 1.0]), np.eye(4)[1], np.eye(4)[2]
-    r_a = np.full(3, accel_noise**2)
+    r_a = np.full(m, accel_noise**2)
     for k in range(n):
         if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
             F[:3, :3], F[3, 3] = F3[k - 1], phi[k - 1]
             x = x @ F.T
             P = F @ P @ F.T
             P[:, :3, :3] += Q3[k - 1]
-            # keeps ℓ's variance on its (time-varying) stationary value: Q = σ_k² − φ² σ_{k−1}²
-            f2 = phi[k - 1] ** 2
-            P[:, 3, 3] += np.maximum(leak[k] ** 2 - f2 * leak[k - 1] ** 2, (1 - f2) * leak[k] ** 2)
+            P[:, 3, 3] += _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
         x, P, nis[k] = _scalar_update(x, P, measure_a, a[k], r_a)
         if still[k]:
             x, P, _ = _scalar_update(x, P, measure_v, 0.0, zupt_std**2)
@@ -241,6 +242,47 @@ def wiener_position(
         xs[k] = x
         stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
     return PositionResult(t_s=t, x=xs, std=stds, zupt=still, nis=nis)
+
+
+def _leak_step_var(std_before, std_now, phi):
+    """Variance of the Gauss–Markov step that keeps ℓ on its time-varying stationary σ.
+
+    Q = σ_k² − φ² σ_{k−1}² when σ grows or holds, and at least (1 − φ²) σ_k² (the
+    time-invariant value) when it shrinks.
+    """
+    return np.maximum(std_now**2 - phi**2 * std_before**2, (1 - phi**2) * std_now**2)
+
+
+def simulate_leaked_gravity(t_s, leak_std, *, leak_tau_s: float = 200.0, runs: int = 1, rng=None):
+    """Realisations of the leaked-gravity process ℓ that :func:`wiener_position` assumes.
+
+    For a Monte Carlo check of the filter's σ against its own model (Bar-Shalom et al. 2001,
+    §5.4): ℓ₀ ~ N(0, σ₀²), ℓ_{k+1} = φ ℓ_k + w_k with the filter's own φ and Q.
+
+    Parameters
+    ----------
+    t_s : (N,) array_like
+    leak_std : (N, m) array_like
+        The stationary σ of each column (:func:`leaked_gravity_std`).
+    runs : int
+    rng : numpy.random.Generator, optional
+
+    Returns
+    -------
+    (N, runs * m) ndarray
+        Run r's columns are ``r * m … r * m + m − 1``.
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    t = np.asarray(t_s, float)
+    std = np.tile(np.asarray(leak_std, float), (1, runs))
+    phi = np.exp(-np.diff(t) / leak_tau_s)
+    out = np.empty_like(std)
+    out[0] = std[0] * rng.standard_normal(std.shape[1])
+    noise = rng.standard_normal(std.shape)
+    for k in range(1, t.size):
+        step = np.sqrt(_leak_step_var(std[k - 1], std[k], phi[k - 1]))
+        out[k] = phi[k - 1] * out[k - 1] + step * noise[k]
+    return out
 
 
 def wiener_steps(dt, jerk_psd: float):

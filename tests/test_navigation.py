@@ -111,6 +111,34 @@ def test_position_sigma_is_honest_for_a_slowly_varying_leaked_gravity():
     assert inside[False] / runs < 0.7
 
 
+def test_simulated_leaked_gravity_has_the_filters_variance_and_correlation():
+    # Gauss-Markov closed forms: Var(l_k) = sigma_k^2 (stationary, also when sigma changes
+    # upward), Corr(l_k, l_{k+1}) = phi = exp(-dt/tau). 4000 runs: the standard error of a
+    # variance estimate is sigma^2 sqrt(2/4000) = 2.2 %, so 8 % is a 3.5-sigma tolerance.
+    t = np.arange(0, 5.0, 0.01)
+    std = np.column_stack([np.full(t.size, 0.2), np.where(t < 2.5, 0.1, 0.3)])
+    sim = navigation.simulate_leaked_gravity(
+        t, std, leak_tau_s=2.0, runs=4000, rng=np.random.default_rng(17)
+    ).reshape(t.size, 4000, 2)
+    np.testing.assert_allclose(sim[[0, 100, 499]].var(axis=1), std[[0, 100, 499]] ** 2, rtol=0.08)
+    rho = np.mean(sim[100, :, 0] * sim[101, :, 0]) / np.mean(sim[100, :, 0] ** 2)
+    assert rho == pytest.approx(np.exp(-0.01 / 2.0), abs=0.01)
+
+
+def test_wiener_position_filters_each_column_on_its_own():
+    # Many columns (a Monte Carlo batch) give exactly what one column at a time gives.
+    rng = np.random.default_rng(19)
+    t = np.cumsum(rng.uniform(0.005, 0.02, 300))
+    a = rng.normal(scale=0.1, size=(t.size, 5))
+    still = np.zeros(t.size, bool)
+    still[150:170] = True
+    both = navigation.wiener_position(t, a, leak_std=0.05, still=still)
+    for j in range(5):
+        one = navigation.wiener_position(t, a[:, [j]], leak_std=0.05, still=still)
+        np.testing.assert_allclose(both.x[:, j], one.x[:, 0], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(both.std[:, j], one.std[:, 0], rtol=1e-12)
+
+
 def test_gyro_calibration_recovers_a_known_scale_and_mounting():
     # Simulate: the gyro reads S^-1 C^T omega_tool, and the reference is the true rotation.
     rng = np.random.default_rng(7)
