@@ -150,7 +150,7 @@ class AttitudeResult:
         Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²), δβ ((m/s²)²)].
     nis : ndarray, shape (N,)
         Normalised innovation squared of each accelerometer update (3 degrees of freedom).
-    accel_bias : ndarray, shape (N, 3), optional
+    accel_bias : ndarray, shape (N, 3)
         Accelerometer bias estimate β, m/s², sensor axes (zeros if not estimated).
     """
 
@@ -159,20 +159,20 @@ class AttitudeResult:
     bias: np.ndarray
     P: np.ndarray
     nis: np.ndarray
-    accel_bias: np.ndarray | None = None
+    accel_bias: np.ndarray
+
+    def _nav_cov(self, block: slice) -> np.ndarray:
+        """(N, 3, 3) covariance of a sensor-frame block of the error state, in the nav frame."""
+        R = quat_to_matrix(self.q)
+        return R @ self.P[:, block, block] @ np.swapaxes(R, -1, -2)
 
     def accel_bias_cov_nav(self) -> np.ndarray:
         """(N, 3, 3) covariance of the accelerometer bias seen in the navigation frame, (m/s²)²."""
-        if self.P.shape[-1] < 9:
-            return np.zeros((len(self.t_s), 3, 3))
-        R = quat_to_matrix(self.q)
-        return R @ self.P[:, 6:9, 6:9] @ np.swapaxes(R, -1, -2)
+        return self._nav_cov(slice(6, 9))
 
     def tilt_cov(self) -> np.ndarray:
         """(N, 2, 2) covariance of the tilt error in navigation-frame x, y, rad²."""
-        R = quat_to_matrix(self.q)
-        P_nav = R @ self.P[:, :3, :3] @ np.swapaxes(R, -1, -2)
-        return P_nav[:, :2, :2]
+        return self._nav_cov(slice(0, 3))[:, :2, :2]
 
     def tilt_std(self) -> np.ndarray:
         """Per-axis RMS tilt standard deviation sqrt((P_xx + P_yy)/2), rad."""
@@ -181,9 +181,7 @@ class AttitudeResult:
 
     def heading_std(self) -> np.ndarray:
         """Standard deviation of the heading (rotation about navigation z), rad."""
-        R = quat_to_matrix(self.q)
-        P_nav = R @ self.P[:, :3, :3] @ np.swapaxes(R, -1, -2)
-        return np.sqrt(P_nav[:, 2, 2])
+        return np.sqrt(self._nav_cov(slice(0, 3))[:, 2, 2])
 
 
 def _qmul(p, q):

@@ -50,9 +50,7 @@ def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVIT
 
     β is the attitude filter's accelerometer bias estimate (zero if it did not estimate one).
     """
-    f = np.asarray(accel_mps2, float)
-    if att.accel_bias is not None:
-        f = f - att.accel_bias
+    f = np.asarray(accel_mps2, float) - att.accel_bias
     return np.einsum("nij,nj->ni", quat_to_matrix(att.q), f) - [0.0, 0.0, g]
 
 
