@@ -1,11 +1,10 @@
 """The three package lists (pyproject ranges, the hash lock, environment.yml) agree."""
 
 import re
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
+from imports import modules_loaded_by_importing_imulib
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
@@ -69,15 +68,8 @@ def test_build_backend_is_pinned_too():
 def test_imulib_never_imports_the_reference_implementations():
     # filterpy and allantools are dev/test dependencies (pyproject's dev extra): importing
     # every module of the package must not load them.
-    code = (
-        "import importlib, pkgutil, sys, imulib\n"
-        "for m in pkgutil.walk_packages(imulib.__path__, 'imulib.'):\n"
-        "    if not m.name.endswith('__main__'):\n"
-        "        importlib.import_module(m.name)\n"
-        "print(sorted({k.split('.')[0] for k in sys.modules} & {'filterpy', 'allantools'}))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    loaded = modules_loaded_by_importing_imulib()
+    assert {k.split(".")[0] for k in loaded} & {"filterpy", "allantools"} == set()
 
 
 def test_reference_implementations_are_dev_dependencies_only():
