@@ -9,12 +9,16 @@ length (Sola 2017, §7; Markley & Crassidis 2014, §6.2). The accelerometer bias
 deterministic error (eq. 3.3) estimated on the fly: at rest it cannot be told from a tilt, but
 once the sensor turns, gravity moves across the sensor axes and the bias stays put; with
 ``accel_bias0_std=0`` (the default) it is held at zero and the filter is the six-state one.
+The same equation's scale-factor and misalignment errors can be estimated too
+(``accel_scale_std`` > 0): a constant 3 × 3 matrix M with f = (I + M) f_true + β, nine more
+error states δM (row-major), observable as gravity visits different sensor directions.
 
 Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
 
     ω̂ = ω_m − b,   q ← q ⊗ Exp(ω̂ Δt),   b ← b,   β ← β              (Sola 2017, eq. 260)
     F = [[Exp(ω̂ Δt)ᵀ, −I Δt, 0], [0, I, 0], [0, 0, I]]              (Sola 2017, eq. 269)
     Q = diag((σ_g² + σ_s² |ω̂|²) Δt I, σ_b² Δt I, σ_β² Δt I)         (Sola 2017, eq. 273)
+    (M, when estimated, is constant: identity rows in F, zeros in Q)
     P ← F P Fᵀ + Q
 
 σ_s is the gyro's remaining scale-factor and misalignment error (thesis eq. 3.3) as a relative σ:
@@ -24,8 +28,10 @@ turns, and grows with the rate.
 Accelerometer update: at low acceleration the sensor reads the specific force of gravity,
 
     h(q, β) = R(q)ᵀ [0, 0, g] + β,   H = [[R(q)ᵀ g e_z]×, 0, I]       (Sola 2017, eq. 279)
-    S = H P Hᵀ + R_a,   K = P Hᵀ S⁻¹,   δx = K (f_m − h(q, β))
-    q ← q ⊗ Exp(δθ),   b ← b + δb,   β ← β + δβ,
+    with M:  h = (I + M) g_s + β,  g_s = R(q)ᵀ g e_z,
+             H = [(I + M)[g_s]×, 0, I, I ⊗ g_sᵀ]                      (thesis eq. 3.3)
+    S = H P Hᵀ + R_a,   K = P Hᵀ S⁻¹,   δx = K (f_m − h)
+    q ← q ⊗ Exp(δθ),   b ← b + δb,   β ← β + δβ,   M ← M + δM,
     P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ                           (Joseph form)
 
 R_a = σ_a² I is inflated by the squared departure of |f_m| from g (the body's own acceleration
@@ -146,12 +152,18 @@ class AttitudeResult:
         Orientation after each sample's update, scalar first, sensor → navigation.
     bias : ndarray, shape (N, 3)
         Gyro bias estimate, rad/s.
-    P : ndarray, shape (N, 9, 9)
-        Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²), δβ ((m/s²)²)].
+    P : ndarray, shape (N, 9, 9) or (N, 18, 18)
+        Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²), δβ ((m/s²)²)], and
+        δM (row-major, dimensionless²) when the scale/misalignment matrix is estimated.
     nis : ndarray, shape (N,)
         Normalised innovation squared of each accelerometer update (3 degrees of freedom).
     accel_bias : ndarray, shape (N, 3)
         Accelerometer bias estimate β, m/s², sensor axes (zeros if not estimated).
+    accel_scale : ndarray, shape (N, 3, 3)
+        Accelerometer scale-factor/misalignment estimate M (f = (I + M) f_true + β), zeros if
+        not estimated.
+    g : float
+        Gravity magnitude the filter used, m/s².
     """
 
     t_s: np.ndarray
@@ -160,6 +172,8 @@ class AttitudeResult:
     P: np.ndarray
     nis: np.ndarray
     accel_bias: np.ndarray
+    accel_scale: np.ndarray
+    g: float = STANDARD_GRAVITY_MPS2
 
     def _nav_cov(self, block: slice) -> np.ndarray:
         """(N, 3, 3) covariance of a sensor-frame block of the error state, in the nav frame."""
@@ -169,6 +183,21 @@ class AttitudeResult:
     def accel_bias_cov_nav(self) -> np.ndarray:
         """(N, 3, 3) covariance of the accelerometer bias seen in the navigation frame, (m/s²)²."""
         return self._nav_cov(slice(6, 9))
+
+    def accel_error_cov_nav(self) -> np.ndarray:
+        """(N, 3, 3) covariance of the accelerometer's remaining error δβ + δM g_s, nav frame.
+
+        g_s = R(q)ᵀ [0, 0, g] is gravity in sensor axes; without scale/misalignment states
+        this is :meth:`accel_bias_cov_nav`.
+        """
+        if self.P.shape[1] == 9:
+            return self.accel_bias_cov_nav()
+        R = quat_to_matrix(self.q)
+        g_s = self.g * R[:, 2, :]
+        J = np.concatenate([np.broadcast_to(np.eye(3), (len(R), 3, 3)),
+                            np.einsum("ij,nk->nijk", np.eye(3), g_s).reshape(-1, 3, 9)], axis=2)  # fmt: skip
+        J = R @ J
+        return J @ self.P[:, 6:, 6:] @ np.swapaxes(J, -1, -2)
 
     def tilt_cov(self) -> np.ndarray:
         """(N, 2, 2) covariance of the tilt error in navigation-frame x, y, rad²."""
@@ -218,31 +247,48 @@ def _rotmat(q):
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
     """One propagation step: quaternion, gyro bias, error covariance (module docstring).
 
-    Returns q, b, P, F, Q (9 × 9).
+    P is 9 × 9, or 18 × 18 with the accelerometer scale/misalignment states (held constant).
+    Returns q, b, P, F, Q.
     """
+    n = P.shape[0]
     rate = omega - b
     dq = _qexp(rate * dt)
-    F = np.eye(9)
+    F = np.eye(n)
     F[:3, :3] = _rotmat(dq).T
     F[:3, 3:6] = -dt * np.eye(3)
     angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
-    Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3)
+    Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3
+                + [0.0] * (n - 9))  # fmt: skip
     q = _qmul(q, dq)
     return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
 
 
-def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0)):
-    """h(q, β) = R(q)ᵀ [0, 0, g] + β and its Jacobian H = [[R(q)ᵀ g e_z]×, 0, I]."""
-    gravity = g * _rotmat(q)[2]  # R^T e_z = third row of R
-    H = np.zeros((3, 9))
-    H[:, :3] = skew(gravity)
-    H[:, 6:] = np.eye(3)
-    return gravity + accel_bias, H
+def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
+    """h = (I + M) R(q)ᵀ [0, 0, g] + β and its Jacobian H (module docstring).
+
+    Without ``accel_scale`` (M = 0, not estimated) H = [[g_s]×, 0, I] is 3 × 9; with it
+    H = [(I + M)[g_s]×, 0, I, I ⊗ g_sᵀ] is 3 × 18 (M row-major in the state).
+    """
+    gravity = g * _rotmat(q)[2]  # g_s = R^T g e_z: the third row of R
+    if accel_scale is None:
+        H = np.zeros((3, 9))
+        H[:, :3] = skew(gravity)
+        H[:, 6:] = np.eye(3)
+        return gravity + accel_bias, H
+    scale = np.eye(3) + accel_scale
+    H = np.zeros((3, 18))
+    H[:, :3] = scale @ skew(gravity)
+    H[:, 6:9] = np.eye(3)
+    H[:, 9:] = np.kron(np.eye(3), gravity)  # dh_i / dM_ij = g_s,j
+    return scale @ gravity + accel_bias, H
 
 
-def update(q, b, beta, P, f, accel_noise, g):
-    """One accelerometer update (module docstring); returns q, b, β, P, NIS."""
-    h, H = accel_model(q, g, beta)
+def update(q, b, beta, M, P, f, accel_noise, g):
+    """One accelerometer update (module docstring); returns q, b, β, M, P, NIS.
+
+    M is the accelerometer scale/misalignment estimate, or None when it is not estimated.
+    """
+    h, H = accel_model(q, g, beta, M)
     var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
     HP = H @ P
     S = HP @ H.T + var * np.eye(3)
@@ -251,9 +297,11 @@ def update(q, b, beta, P, f, accel_noise, g):
     nu = f - h
     dx = K @ nu
     q = _qmul(q, _qexp(dx[:3]))
-    IKH = np.eye(9) - K @ H
+    IKH = np.eye(P.shape[0]) - K @ H
     P = IKH @ P @ IKH.T + var * (K @ K.T)
-    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:], P, float(nu @ S_inv @ nu)
+    if M is not None:
+        M = M + dx[9:].reshape(3, 3)
+    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M, P, float(nu @ S_inv @ nu)
 
 
 def attitude_ekf(
@@ -269,6 +317,7 @@ def attitude_ekf(
     bias0_std: float = np.deg2rad(1.0),
     accel_bias0_std: float = 0.0,
     accel_bias_walk: float = 0.0,
+    accel_scale_std: float = 0.0,
     gyro_scale_std: float = 0.0,
     q0=None,
     init_samples: int = 10,
@@ -300,6 +349,10 @@ def attitude_ekf(
         ≈ 0.5 m/s².
     accel_bias_walk : float
         Random walk of β, m/s²/√s.
+    accel_scale_std : float
+        Prior σ of each entry of the accelerometer's scale-factor/misalignment matrix M
+        (thesis eq. 3.3), dimensionless. 0 (the default): M is not estimated (held at 0) and
+        the error state has nine components; otherwise eighteen.
     gyro_scale_std : float
         Relative σ_s of the gyro's remaining scale-factor and misalignment errors (after
         calibration: how far calibrations of the same board disagree), dimensionless.
@@ -325,22 +378,32 @@ def attitude_ekf(
         raise ValueError("gyro and accel must be finite (drop bad samples first)")
     q = quat_from_accel(f[:init_samples].mean(axis=0)) if q0 is None else np.asarray(q0, float)
     b, beta = np.zeros(3), np.zeros(3)
+    M = np.zeros((3, 3)) if accel_scale_std > 0 else None
+    n_states = 9 if M is None else 18
     # initial δθ covariance: tilt in nav x, y and heading about nav z, rotated to sensor frame
     R0 = quat_to_matrix(q)
-    P = np.zeros((9, 9))
+    P = np.zeros((n_states, n_states))
     P[:3, :3] = R0.T @ np.diag([tilt0_std**2, tilt0_std**2, heading0_std**2]) @ R0
     P[3:6, 3:6] = np.eye(3) * bias0_std**2
-    P[6:, 6:] = np.eye(3) * accel_bias0_std**2
+    P[6:9, 6:9] = np.eye(3) * accel_bias0_std**2
+    P[9:, 9:] = np.eye(n_states - 9) * accel_scale_std**2
     qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
-    Ps, nis = np.empty((n, 9, 9)), np.empty(n)
-    q, b, beta, P, nis[0] = update(q, b, beta, P, f[0], accel_noise, g)
+    Ms = np.zeros((n, 3, 3))
+    Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
+    q, b, beta, M, P, nis[0] = update(q, b, beta, M, P, f[0], accel_noise, g)
     qs[0], bs[0], betas[0], Ps[0] = q, b, beta, P
+    if M is not None:
+        Ms[0] = M
     for k in range(1, n):
         # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
         dt = t[k] - t[k - 1]
         q, b, P, _, _ = propagate(
             q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
         )
-        q, b, beta, P, nis[k] = update(q, b, beta, P, f[k], accel_noise, g)
+        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g)
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
-    return AttitudeResult(t_s=t, q=qs, bias=bs, P=Ps, nis=nis, accel_bias=betas)
+        if M is not None:
+            Ms[k] = M
+    return AttitudeResult(
+        t_s=t, q=qs, bias=bs, P=Ps, nis=nis, accel_bias=betas, accel_scale=Ms, g=g
+    )

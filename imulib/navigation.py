@@ -46,11 +46,13 @@ __all__ = [
 
 
 def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVITY_MPS2):
-    """Kinematic acceleration in the navigation frame, R(q)(f − β) − [0, 0, g], m/s², (N, 3).
+    """Kinematic acceleration in the navigation frame, R(q)(I + M)⁻¹(f − β) − [0, 0, g], m/s².
 
-    β is the attitude filter's accelerometer bias estimate (zero if it did not estimate one).
+    β and M are the attitude filter's accelerometer bias and scale/misalignment estimates
+    (zero where it did not estimate them). Returns (N, 3).
     """
     f = np.asarray(accel_mps2, float) - att.accel_bias
+    f = np.linalg.solve(np.eye(3) + att.accel_scale, f[..., None])[..., 0]
     return np.einsum("nij,nj->ni", quat_to_matrix(att.q), f) - [0.0, 0.0, g]
 
 
@@ -99,14 +101,15 @@ def leaked_gravity_std(
 ) -> np.ndarray:
     """σ of the slowly varying error of :func:`nav_acceleration`, per axis, m/s², (N, 3).
 
-    A tilt error δ leaks g·δ of gravity into the horizontal axes; the accelerometer bias
-    left after the attitude filter's estimate adds its own (navigation-frame) variance; a
-    scale or misalignment error σ_s leaks g·σ_s into the vertical. ``tilt_fraction`` is
+    A tilt error δ leaks g·δ of gravity into the horizontal axes; the accelerometer error
+    left after the attitude filter's estimate (bias, and scale/misalignment where it estimates
+    them) adds its own navigation-frame variance; a scale error σ_s it does not know of leaks
+    g·σ_s into the vertical. ``tilt_fraction`` is
     the part of the attitude filter's tilt σ that is such a slow error: the rest is the
     body's own acceleration that the filter's σ_a covers, which is white at this scale.
     """
     tilt = att.tilt_cov()
-    beta = att.accel_bias_cov_nav()
+    beta = att.accel_error_cov_nav()
     # a rotation error δθ (navigation frame) leaks δθ × [0, 0, g] = g [δθ_y, −δθ_x, 0]:
     # the tilt about y into x, the tilt about x into y
     var = np.stack(

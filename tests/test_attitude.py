@@ -60,40 +60,60 @@ def test_static_tilt_converges_to_the_true_tilt_and_horizontal_bias(roll_deg):
     assert np.sqrt(up @ res.P[-1, 3:6, 3:6] @ up) > 0.5 * 0.05  # stays near its prior sigma
 
 
-def test_jacobians_against_finite_differences():
+@pytest.mark.parametrize("with_scale", [False, True])
+def test_jacobians_against_finite_differences(with_scale):
     rng = np.random.default_rng(2)
     q = quat_exp(rng.normal(size=3))
-    h0, H = accel_model(q, G)
+    beta = rng.normal(scale=0.2, size=3)
+    M = rng.normal(scale=0.03, size=(3, 3)) if with_scale else None
+    h0, H = accel_model(q, G, beta, M)
+    assert H.shape == (3, 18 if with_scale else 9)
     eps = 1e-7
     for i in range(3):
         d = np.zeros(3)
         d[i] = eps
-        h1, _ = accel_model(quat_multiply(q, quat_exp(d)), G)
+        h1, _ = accel_model(quat_multiply(q, quat_exp(d)), G, beta, M)
         np.testing.assert_allclose((h1 - h0) / eps, H[:, i], atol=1e-5)
+        h1, _ = accel_model(q, G, beta + d, M)
+        np.testing.assert_allclose((h1 - h0) / eps, H[:, 6 + i], atol=1e-5)
+    if with_scale:
+        for j in range(9):
+            dM = np.zeros(9)
+            dM[j] = eps
+            h1, _ = accel_model(q, G, beta, M + dM.reshape(3, 3))
+            np.testing.assert_allclose((h1 - h0) / eps, H[:, 9 + j], atol=1e-5)
 
 
-def test_one_step_filter_equals_filterpy_driven_with_the_same_model():
+@pytest.mark.parametrize("accel_scale_std", [0.0, 0.02])
+def test_one_step_filter_equals_filterpy_driven_with_the_same_model(accel_scale_std):
     # filterpy's linear KalmanFilter on the error state, given F, Q from propagate() and H
-    # from accel_model(), must give the same covariance and correction as attitude_ekf.
+    # from accel_model(), must give the same covariance and correction as attitude_ekf
+    # (9 states, and 18 with the accelerometer scale/misalignment states).
     rng = np.random.default_rng(3)
     t = np.cumsum(rng.uniform(0.005, 0.03, 50))
     gyro = rng.normal(scale=0.5, size=(50, 3))
     accel = rng.normal(scale=0.3, size=(50, 3)) + [0, 0, G]
     opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8, accel_bias0_std=0.3,
-                accel_bias_walk=1e-3, gyro_scale_std=0.02)  # fmt: skip
+                accel_bias_walk=1e-3, gyro_scale_std=0.02, accel_scale_std=accel_scale_std)  # fmt: skip
     res = attitude_ekf(t, gyro, accel, **opts)
+    n = 18 if accel_scale_std else 9
+    assert res.P.shape == (50, n, n)
     q, b, beta, P = res.q[0], res.bias[0], res.accel_bias[0], res.P[0]
-    kf = KalmanFilter(dim_x=9, dim_z=3)
+    M = res.accel_scale[0] if accel_scale_std else None
+    kf = KalmanFilter(dim_x=n, dim_z=3)
     for k in range(1, 50):
         q, b, _, F, Q = propagate(q, b, P, gyro[k - 1], t[k] - t[k - 1], 0.05, 1e-3, 1e-3, 0.02)
-        h, H = accel_model(q, G, beta)
-        kf.x, kf.P = np.zeros(9), P
+        h, H = accel_model(q, G, beta, M)
+        kf.x, kf.P = np.zeros(n), P
         kf.predict(F=F, Q=Q)
         var = 0.8**2 + (np.linalg.norm(accel[k]) - G) ** 2
         kf.update(accel[k] - h, R=np.eye(3) * var, H=H)
         q = quat_multiply(q, quat_exp(kf.x[:3]))
         q /= np.linalg.norm(q)
-        b, beta = b + kf.x[3:6], beta + kf.x[6:]
+        b, beta = b + kf.x[3:6], beta + kf.x[6:9]
+        if M is not None:
+            M = M + kf.x[9:].reshape(3, 3)
+            np.testing.assert_allclose(M, res.accel_scale[k], atol=1e-12)
         P = kf.P
         np.testing.assert_allclose(abs(q @ res.q[k]), 1.0, atol=1e-12)
         np.testing.assert_allclose(b, res.bias[k], atol=1e-12)
@@ -128,6 +148,42 @@ def test_accelerometer_bias_is_found_once_the_sensor_turns():
     assert before > 0.1  # during the first rest the bias hides in the tilt
     err = np.degrees(np.linalg.norm(tilt_error(res.q[-1:], q[-1:]), axis=1))[0]
     assert err < 0.1
+
+
+def test_accelerometer_scale_and_misalignment_are_found_as_gravity_visits_the_axes():
+    # Thesis eq. 3.3 in full, f_m = (I + M) f + beta, estimated on the fly: a sensor that
+    # rests and turns by 90 deg about x and y in turn, so gravity visits +z, +y, -z, +x, ...
+    # (the multi-position calibration's poses, chapter 3, with the attitude known only from
+    # the gyro). The filter must find every entry of M to 0.002 and beta to 0.01 m/s^2, each
+    # inside 3 of its own sigma, and the tilt to 0.05 deg; in the first rest (one pose) M is
+    # still at its prior.
+    beta = np.array([0.1, -0.2, 0.15])
+    M = np.array([[0.02, 0.004, -0.006], [0.004, -0.015, 0.003], [-0.006, 0.003, 0.01]])
+    dt, rate = 0.01, np.deg2rad(45.0)
+    gyro = [np.zeros((500, 3))]
+    for axis in (0, 1, 0, 1, 0, 0):
+        turn = np.zeros((200, 3))
+        turn[:, axis] = rate
+        gyro += [turn, np.zeros((500, 3))]
+    gyro = np.concatenate(gyro)
+    t = np.arange(len(gyro)) * dt
+    q = np.empty((t.size, 4))
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    for k in range(1, t.size):
+        q[k] = quat_multiply(q[k - 1], quat_exp(gyro[k - 1] * dt))
+    gravity_sensor = np.einsum("nji,j->ni", quat_to_matrix(q), [0.0, 0.0, G])
+    accel = gravity_sensor @ (np.eye(3) + M).T + beta
+    res = attitude_ekf(t, gyro, accel, accel_noise=0.05, gyro_noise=1e-4, bias_walk=0.0,
+                       bias0_std=1e-6, accel_bias0_std=0.5, accel_scale_std=0.03)  # fmt: skip
+    err_M = res.accel_scale[-1] - M
+    err_beta = res.accel_bias[-1] - beta
+    assert np.abs(err_M).max() < 0.002 and np.abs(err_beta).max() < 0.01
+    sigma = np.sqrt(np.diag(res.P[-1]))
+    assert (np.abs(err_M.ravel()) < 3 * sigma[9:]).all()
+    assert (np.abs(err_beta) < 3 * sigma[6:9]).all()
+    err = np.degrees(np.linalg.norm(tilt_error(res.q[-1:], q[-1:]), axis=1))[0]
+    assert err < 0.05
+    assert (np.sqrt(np.diag(res.P[400])[9:]) > 0.5 * 0.03).any()  # one pose: not yet known
 
 
 def test_bad_input_is_refused():

@@ -30,16 +30,45 @@ def test_constant_acceleration_is_integrated_exactly_with_irregular_steps():
     assert (np.diff(res.position_std[200:, 0]) > 0).all()  # position is never measured
 
 
+def _attitude(q, P, accel_bias=None, accel_scale=None):
+    """An AttitudeResult with the given orientation and covariance, no filter behind it."""
+    n = len(q)
+    return attitude.AttitudeResult(
+        t_s=np.zeros(n), q=q, bias=np.zeros((n, 3)), P=P, nis=np.zeros(n),
+        accel_bias=np.zeros((n, 3)) if accel_bias is None else accel_bias,
+        accel_scale=np.zeros((n, 3, 3)) if accel_scale is None else accel_scale, g=G,
+    )  # fmt: skip
+
+
 def test_nav_acceleration_removes_gravity_at_any_attitude():
     q = attitude.quat_exp([[0.3, -0.5, 1.1], [0.0, 0.0, 0.0]])
     f = np.einsum("nji,j->ni", attitude.quat_to_matrix(q), [0.0, 0.0, G])  # R^T g
-    att = attitude.AttitudeResult(
-        t_s=np.zeros(2), q=q, bias=np.zeros((2, 3)), P=np.zeros((2, 9, 9)), nis=np.zeros(2),
-        accel_bias=np.tile([0.1, -0.2, 0.3], (2, 1)),
-    )  # fmt: skip
-    # the filter's accelerometer bias is removed before the rotation
-    f_biased = f + att.accel_bias
-    np.testing.assert_allclose(navigation.nav_acceleration(att, f_biased), 0.0, atol=1e-12)
+    beta = np.tile([0.1, -0.2, 0.3], (2, 1))
+    M = np.tile([[0.02, 0.005, -0.01], [0.003, -0.015, 0.0], [0.0, 0.01, 0.03]], (2, 1, 1))
+    # the filter's accelerometer bias and scale/misalignment are removed before the rotation:
+    # f_m = (I + M) f + beta (thesis eq. 3.3)
+    att = _attitude(q, np.zeros((2, 9, 9)), accel_bias=beta)
+    np.testing.assert_allclose(navigation.nav_acceleration(att, f + beta), 0.0, atol=1e-12)
+    att = _attitude(q, np.zeros((2, 18, 18)), accel_bias=beta, accel_scale=M)
+    f_m = np.einsum("nij,nj->ni", np.eye(3) + M, f) + beta
+    np.testing.assert_allclose(navigation.nav_acceleration(att, f_m), 0.0, atol=1e-12)
+
+
+def test_accel_error_cov_maps_scale_states_through_gravity():
+    # With M estimated, the accelerometer's remaining error is dbeta + dM g_s, g_s = R^T g e_z.
+    # A level sensor (g_s = [0, 0, g]) with sigma 0.01 on M_xz and M_yz and 0.05 m/s^2 on
+    # beta_z: closed form diag((0.01 g)^2, (0.01 g)^2, 0.05^2), turned by the heading.
+    q = attitude.quat_exp([[0.0, 0.0, 0.4]])
+    P = np.zeros((1, 18, 18))
+    P[0, 8, 8] = 0.05**2
+    P[0, 9 + 2, 9 + 2] = P[0, 9 + 5, 9 + 5] = 0.01**2  # row-major: M_xz, M_yz
+    R = attitude.quat_to_matrix(q)[0]
+    expected = R @ np.diag([(0.01 * G) ** 2, (0.01 * G) ** 2, 0.05**2]) @ R.T
+    np.testing.assert_allclose(_attitude(q, P).accel_error_cov_nav()[0], expected, atol=1e-15)
+    # without the scale states it is the bias covariance alone
+    P9 = P[:, :9, :9]
+    np.testing.assert_allclose(_attitude(q, P9).accel_error_cov_nav(),
+                               _attitude(q, P9).accel_bias_cov_nav())  # fmt: skip
 
 
 def test_leaked_gravity_std_maps_each_tilt_axis_onto_the_other_horizontal_axis():
@@ -50,8 +79,7 @@ def test_leaked_gravity_std_maps_each_tilt_axis_onto_the_other_horizontal_axis()
     R = attitude.quat_to_matrix(q)[0]
     P = np.zeros((1, 9, 9))
     P[0, :3, :3] = R.T @ np.diag([0.01**2, 0.0, 0.0]) @ R  # sigma 0.01 rad about nav x
-    att = attitude.AttitudeResult(t_s=np.zeros(1), q=q, bias=np.zeros((1, 3)), P=P,
-                                  nis=np.zeros(1), accel_bias=np.zeros((1, 3)))  # fmt: skip
+    att = _attitude(q, P)
     leak = navigation.leaked_gravity_std(att, tilt_fraction=0.5, scale_std=0.01, g=G)
     np.testing.assert_allclose(leak[0], [0.0, 0.5 * G * 0.01, 0.01 * G], atol=1e-12)
 
