@@ -194,9 +194,9 @@ class AttitudeResult:
             return self.accel_bias_cov_nav()
         R = quat_to_matrix(self.q)
         g_s = self.g * R[:, 2, :]
-        J = np.concatenate([np.broadcast_to(np.eye(3), (len(R), 3, 3)),
-                            np.einsum("ij,nk->nijk", np.eye(3), g_s).reshape(-1, 3, 9)], axis=2)  # fmt: skip
-        J = R @ J
+        # d(β + M g_s) / d[β, vec M] = [I, I ⊗ g_sᵀ], turned into the navigation frame
+        dM = np.einsum("ij,nk->nijk", np.eye(3), g_s).reshape(-1, 3, 9)
+        J = R @ np.concatenate([np.broadcast_to(np.eye(3), dM.shape[:1] + (3, 3)), dM], axis=2)
         return J @ self.P[:, 6:, 6:] @ np.swapaxes(J, -1, -2)
 
     def tilt_cov(self) -> np.ndarray:

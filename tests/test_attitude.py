@@ -94,7 +94,8 @@ def test_one_step_filter_equals_filterpy_driven_with_the_same_model(accel_scale_
     gyro = rng.normal(scale=0.5, size=(50, 3))
     accel = rng.normal(scale=0.3, size=(50, 3)) + [0, 0, G]
     opts = dict(gyro_noise=0.05, bias_walk=1e-3, accel_noise=0.8, accel_bias0_std=0.3,
-                accel_bias_walk=1e-3, gyro_scale_std=0.02, accel_scale_std=accel_scale_std)  # fmt: skip
+                accel_bias_walk=1e-3, gyro_scale_std=0.02,
+                accel_scale_std=accel_scale_std)  # fmt: skip
     res = attitude_ekf(t, gyro, accel, **opts)
     n = 18 if accel_scale_std else 9
     assert res.P.shape == (50, n, n)
