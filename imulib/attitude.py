@@ -2,16 +2,16 @@
 
 This is the "nonlinear model" the thesis names as future work (chapter 6). The state is the
 orientation quaternion q (scalar first, the rotation taking sensor-frame vectors into the
-navigation frame, z up), the gyro bias b (rad/s) and the accelerometer bias β (m/s²). The
-filter carries the *error* state δx = [δθ, δb, δβ] (nine components; δθ a small rotation in the
-sensor frame, q_true = q ⊗ Exp(δθ)), so the covariance stays 9×9 and the quaternion keeps unit
-length (Sola 2017, §7; Markley & Crassidis 2014, §6.2). The accelerometer bias is the thesis's
-deterministic error (eq. 3.3) estimated on the fly: at rest it cannot be told from a tilt, but
-once the sensor turns, gravity moves across the sensor axes and the bias stays put; with
-``accel_bias0_std=0`` (the default) it is held at zero and the filter is the six-state one.
-The same equation's scale-factor and misalignment errors can be estimated too
-(``accel_scale_std`` > 0): a constant 3 × 3 matrix M with f = (I + M) f_true + β, nine more
-error states δM (row-major), observable as gravity visits different sensor directions.
+navigation frame, z up), the gyro bias b (rad/s), and the accelerometer's deterministic errors
+of thesis eq. 3.3, f_m = (I + M) f + β: its bias β (m/s²) and, optionally, its constant
+scale-factor/misalignment matrix M. The filter carries the *error* state δx = [δθ, δb, δβ] —
+nine components, eighteen with δM (row-major) — with δθ a small rotation in the sensor frame,
+q_true = q ⊗ Exp(δθ), so the quaternion keeps unit length (Sola 2017, §7; Markley & Crassidis
+2014, §6.2). The accelerometer's errors are estimated on the fly: at rest a bias cannot be
+told from a tilt, but once the sensor turns, gravity moves across the sensor axes while the bias
+stays put and a scale error follows the new direction. With ``accel_bias0_std=0`` (the default)
+β is held at zero and the filter is the six-state one; with ``accel_scale_std=0`` (the default)
+M is not estimated.
 
 Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
 
