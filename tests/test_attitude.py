@@ -154,10 +154,11 @@ def test_accelerometer_bias_is_found_once_the_sensor_turns():
 def test_accelerometer_scale_and_misalignment_are_found_as_gravity_visits_the_axes():
     # Thesis eq. 3.3 in full, f_m = (I + M) f + beta, estimated on the fly: a sensor that
     # rests and turns by 90 deg about x and y in turn, so gravity visits +z, +y, -z, +x, ...
-    # (the multi-position calibration's poses, chapter 3, with the attitude known only from
-    # the gyro). The filter must find every entry of M to 0.002 and beta to 0.01 m/s^2, each
-    # inside 3 of its own sigma, and the tilt to 0.05 deg; in the first rest (one pose) M is
-    # still at its prior.
+    # (the poses of chapter 2's multi-position calibration, with the attitude carried from
+    # pose to pose by the gyro). The filter must find every entry of M to 0.002 and beta to
+    # 0.01 m/s^2, each inside 3 of its own sigma, and the tilt to 0.05 deg. In the first rest
+    # gravity lies along z, so the columns of M that multiply g_x, g_y are unobservable and
+    # keep their prior sigma (to 0.1 %; no process noise moves them).
     beta = np.array([0.1, -0.2, 0.15])
     M = np.array([[0.02, 0.004, -0.006], [0.004, -0.015, 0.003], [-0.006, 0.003, 0.01]])
     dt, rate = 0.01, np.deg2rad(45.0)
@@ -184,7 +185,8 @@ def test_accelerometer_scale_and_misalignment_are_found_as_gravity_visits_the_ax
     assert (np.abs(err_beta) < 3 * sigma[6:9]).all()
     err = np.degrees(np.linalg.norm(tilt_error(res.q[-1:], q[-1:]), axis=1))[0]
     assert err < 0.05
-    assert (np.sqrt(np.diag(res.P[400])[9:]) > 0.5 * 0.03).any()  # one pose: not yet known
+    first_rest = np.sqrt(np.diag(res.P[400])[9:]).reshape(3, 3)
+    np.testing.assert_allclose(first_rest[:, :2], 0.03, rtol=1e-3)
 
 
 def test_bad_input_is_refused():
