@@ -352,7 +352,9 @@ def attitude_ekf(
     accel_scale_std : float
         Prior σ of each entry of the accelerometer's scale-factor/misalignment matrix M
         (thesis eq. 3.3), dimensionless. 0 (the default): M is not estimated (held at 0) and
-        the error state has nine components; otherwise eighteen.
+        the error state has nine components; otherwise eighteen, which costs about 1.5× the
+        time per sample and four times the memory of ``P`` (kept for every sample: 2.6 kB
+        instead of 648 B, so 0.9 GB instead of 0.23 GB for an hour at 100 Hz).
     gyro_scale_std : float
         Relative σ_s of the gyro's remaining scale-factor and misalignment errors (after
         calibration: how far calibrations of the same board disagree), dimensionless.
