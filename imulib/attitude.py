@@ -392,16 +392,12 @@ def attitude_ekf(
     qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     Ms = np.zeros((n, 3, 3))
     Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
-    q, b, beta, M, P, nis[0] = update(q, b, beta, M, P, f[0], accel_noise, g)
-    qs[0], bs[0], betas[0], Ps[0] = q, b, beta, P
-    if M is not None:
-        Ms[0] = M
-    for k in range(1, n):
-        # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
-        dt = t[k] - t[k - 1]
-        q, b, P, _, _ = propagate(
-            q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
-        )
+    for k in range(n):
+        if k:  # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
+            dt = t[k] - t[k - 1]
+            q, b, P, _, _ = propagate(
+                q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
+            )
         q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g)
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
         if M is not None:
