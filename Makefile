@@ -32,7 +32,7 @@ export JUPYTER_PLATFORM_DIRS := 1
 # "imulib" kernel registered for the user (by `make lab` in another checkout, say).
 export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
 
-.PHONY: all env figures test lint unit nbval lab data clean manifest lock html html-teacher handout chapter bench
+.PHONY: all env figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout chapter bench
 
 all: figures
 
@@ -78,10 +78,20 @@ unit: $(STAMP) data
 nbval: $(STAMP) data
 	$(VENV)/bin/pytest $(NBVAL) -p no:cacheprovider $(NOTEBOOKS)
 
-# One pytest session: nbval executes each chapter once, then the unit tests check that same
-# execution's figures (tests/test_figures.py) instead of running the chapters again.
+# Two pytest sessions side by side, one per core: the chapters under nbval, executed once, with
+# the figure regression that checks that same execution (tests/test_figure_regression.py, after
+# the chapters in its session), and every other test. make fails if either session fails; each
+# session's report is printed whole when it ends.
 test: lint $(STAMP) data
-	$(VENV)/bin/pytest $(NBVAL) $(NOTEBOOKS) tests
+	@$(MAKE) --no-print-directory -j2 --output-sync=target test-chapters test-units
+
+test-chapters: $(STAMP) data
+	@mkdir -p build/pytest
+	$(VENV)/bin/pytest $(NBVAL) -p no:cacheprovider --basetemp=build/pytest/chapters $(NOTEBOOKS) tests/test_figure_regression.py
+
+test-units: $(STAMP) data
+	@mkdir -p build/pytest
+	$(VENV)/bin/pytest --basetemp=build/pytest/units --ignore=tests/test_figure_regression.py tests
 
 # Speed and memory against filterpy and allantools (not a test): benchmarks/results.json.
 bench: $(STAMP)

@@ -1,17 +1,19 @@
 """Shared test set-up: a headless Matplotlib backend, this environment's Jupyter kernel, and
 the one execution of the chapters that ``make test`` checks.
 
-``make test`` runs nbval on every chapter and these tests in one pytest session, chapters
-first. nbval executes each chapter once; while it does, the chapters save their figures into
+``make test`` runs nbval on every chapter and ``tests/test_figure_regression.py`` in one pytest
+session, chapters first (the other tests run beside it, in a session of their own). nbval
+executes each chapter once; while it does, the chapters save their figures into
 ``build/test/figures/`` (seeded with a copy of the committed figures, so that
 :func:`imulib.plotting.save_figure` decides, as on a user's machine, whether to keep each
 committed file), log every save to ``build/test/figures.jsonl``, and nudge every plotted value
 by a relative 1e-12 (some 4,500 ulps: the size of the rounding differences that another CPU's
 SIMD kernels leave in a long computation), so that the floats differ from the committed run
 on any machine.
-``tests/test_figures.py`` then checks that single execution's figures.
+``tests/test_figure_regression.py`` then checks that single execution's figures.
 """
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -52,3 +54,9 @@ def pytest_configure(config):
     os.environ["IMULIB_FIGURES_DIR"] = str(figures)
     os.environ["IMULIB_FIGURE_LOG"] = str(TEST_RUN_DIR / "figures.jsonl")
     os.environ["IMULIB_FIGURE_NUDGE"] = repr(FIGURE_NUDGE)
+
+
+def figure_saves(log: Path, figures_dir: Path) -> list[dict]:
+    """The saves logged for ``figures_dir`` (other tests of the session log theirs too)."""
+    events = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
+    return [e for e in events if e["dir"] == str(Path(figures_dir).resolve())]

@@ -1,6 +1,6 @@
-"""The figure map and the figure regression check (nbval does not compare images)."""
+"""The figure map, and how figures are saved, compared and kept (the check of the chapters' own
+execution is tests/test_figure_regression.py)."""
 
-import json
 import os
 import re
 import shutil
@@ -12,13 +12,12 @@ import matplotlib.pyplot as plt
 import nbformat
 import numpy as np
 import pytest
-from conftest import FIGURE_NUDGE, TEST_RUN_DIR, seed_with_committed_figures
+from conftest import figure_saves
 
 from imulib import plotting
-from imulib.tooling import figures, notebooks
+from imulib.tooling import figures
 
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
 
 # The thesis's list of figures ("ŞEKİLLER LİSTESİ", Pınar 2017, p. v): 2.1–2.4, 3.1–3.3,
 # 4.1–4.5 and 5.1–5.32, 44 in all.
@@ -81,75 +80,6 @@ def test_committed_figures_match_the_manifest():
     assert figures.check() == []
 
 
-def _chapters_run_by_nbval(session) -> set[str]:
-    return {
-        Path(str(item.fspath)).name
-        for item in session.items
-        if type(item).__module__.startswith("nbval")
-    }
-
-
-@pytest.fixture(scope="session")
-def regenerated(request, tmp_path_factory):
-    """The figures of this session's one execution of the chapters, and its save log.
-
-    Under ``make test`` nbval has just executed every chapter (tests/conftest.py points their
-    figures at ``build/test/``, seeded with the committed figures, and nudges the plotted
-    values). Run alone (``pytest tests/test_figures.py``), the chapters are executed here, the
-    same way, with papermill.
-    """
-    if _chapters_run_by_nbval(request.session) >= {nb.name for nb in CHAPTERS}:
-        assert request.session.testsfailed == 0, "a chapter failed under nbval: see above"
-        return TEST_RUN_DIR / "figures", TEST_RUN_DIR / "figures.jsonl"
-    run_dir = tmp_path_factory.mktemp("figure-run")
-    out, log = run_dir / "figures", run_dir / "figures.jsonl"
-    seed_with_committed_figures(out)
-    env = {"IMULIB_FIGURE_LOG": str(log), "IMULIB_FIGURE_NUDGE": repr(FIGURE_NUDGE)}
-    with pytest.MonkeyPatch.context() as mp:
-        for key, value in env.items():
-            mp.setenv(key, value)
-        for nb in CHAPTERS:
-            notebooks.run(nb, parameters={"figures_dir": str(out)}, output=run_dir / nb.name)
-    return out, log
-
-
-def _events(log, figures_dir):
-    """The saves logged for ``figures_dir`` (other tests of the session log theirs too)."""
-    events = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines()]
-    return [e for e in events if e["dir"] == str(Path(figures_dir).resolve())]
-
-
-def test_regenerated_figures_equal_the_committed_ones_as_images(regenerated):
-    out, _ = regenerated
-    # Fails naming each figure that really changed and its RMS (plotting.RMS_TOLERANCE).
-    assert figures.compare(out) == []
-
-
-def test_regenerated_figures_leave_the_committed_bytes_in_place(regenerated):
-    # What `make figures` does to a clean checkout on a CPU whose last bits differ: every
-    # figure saved is either byte-identical or kept, so `git status` stays clean.
-    out, log = regenerated
-    assert figures.check(out, figures.MANIFEST) == []
-    saved = {e["file"]: e for e in _events(log, out)}
-    assert set(saved) == set(figures.read_manifest(figures.MANIFEST)), "a figure was not saved"
-    changed = [f"{n}: {e['status']}, RMS {e['rms']}" for n, e in saved.items()
-               if e["status"] not in ("identical", "kept")]  # fmt: skip
-    assert changed == []
-
-
-def test_the_nudged_run_really_differed_from_the_committed_one(regenerated):
-    # The proof is only worth something if the floats did move the pixels: the nudge (conftest)
-    # moves antialiased edges by a fraction of a grey level, as NumPy's AVX-512 kernels do to
-    # ch02-bias-instability.png (RMS 0.005). A good share of the figures must have been kept
-    # (bytes differed, pixels within the tolerance), not just found identical.
-    out, log = regenerated
-    events = _events(log, out)
-    kept = [e for e in events if e["status"] == "kept"]
-    # Measured: 7 of the 66 figures kept, up to RMS 0.07 (13 of 64 before the chapters changed).
-    assert len(kept) >= 3, f"only {len(kept)} of {len(events)} figures differed"
-    assert 0 < max(e["rms"] for e in kept) <= plotting.RMS_TOLERANCE
-
-
 def _recolour(png: Path, out: Path, rgb_from, rgb_to) -> int:
     from PIL import Image
 
@@ -205,7 +135,7 @@ def test_save_figure_rewrites_a_figure_that_really_changed(tmp_path, monkeypatch
     monkeypatch.delenv("IMULIB_FIGURE_NUDGE")
     plotting.save_figure(_line_figure(**kwargs), "fig-x", tmp_path)
     assert first.read_bytes() != committed, change
-    statuses = [(e["status"], e["rms"]) for e in _events(log, tmp_path)]
+    statuses = [(e["status"], e["rms"]) for e in figure_saves(log, tmp_path)]
     assert [s for s, _ in statuses] == ["new", "identical", "kept", "written"]
     assert statuses[2][1] <= plotting.RMS_TOLERANCE < statuses[3][1]
     plt.close("all")
@@ -282,6 +212,6 @@ def test_rewrite_writes_a_change_within_the_tolerance(tmp_path, monkeypatch):
     monkeypatch.setenv("IMULIB_FIGURE_REWRITE", "1")
     plotting.save_figure(_line_figure(), "fig-x", tmp_path)
     assert first.read_bytes() != committed
-    statuses = [e["status"] for e in _events(tmp_path / "log.jsonl", tmp_path)]
+    statuses = [e["status"] for e in figure_saves(tmp_path / "log.jsonl", tmp_path)]
     assert statuses == ["new", "kept", "written"]
     plt.close("all")
