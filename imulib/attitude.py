@@ -10,8 +10,8 @@ q_true = q ⊗ Exp(δθ), so the quaternion keeps unit length (Sola 2017, §7; M
 2014, §6.2). The accelerometer's errors are estimated on the fly: at rest a bias cannot be
 told from a tilt, but once the sensor turns, gravity moves across the sensor axes while the bias
 stays put and a scale error follows the new direction. With ``accel_bias0_std=0`` (the default)
-β is held at zero and the filter is the six-state one; with ``accel_scale_std=0`` (the default)
-M is not estimated.
+β is held at zero and the filter behaves as the six-state one [δθ, δb]; with
+``accel_scale_std=0`` (the default) M is not estimated.
 
 Propagation over the step Δt_k = t_{k+1} − t_k (each sample's own interval):
 

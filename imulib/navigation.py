@@ -1,16 +1,17 @@
 """Gravity removal and position: the thesis's Wiener model on real motion, with ZUPTs.
 
-After :func:`imulib.attitude.attitude_ekf` the specific force, less the filter's accelerometer
-bias estimate, is rotated into the navigation frame (z up) and gravity removed,
-a_n = R(q)(f − β) − [0, 0, g] (Titterton & Weston 2004, eq. 3.28 at low speed). Each axis then
-runs the thesis's constant-acceleration ("Wiener") model (thesis eqs. 4.22–4.31) with each
-sample's own Δt (F and Q are the closed forms of :func:`imulib.models.constant_acceleration`,
-:func:`wiener_steps`), augmented by one state: the slowly varying error ℓ of a_n — gravity
-leaked by the attitude error (a tilt δ leaks g·δ into the horizontal axes) and what remains of
-the accelerometer's bias and scale errors — a Gauss–Markov process whose σ comes from the
-attitude filter's own covariance (:func:`leaked_gravity_std`). Treated as white noise, as a
-plain Wiener filter would, this error averages out in the filter's mind while in fact it is
-integrated twice; the position σ is then far too narrow.
+After :func:`imulib.attitude.attitude_ekf` the specific force, corrected by the filter's
+accelerometer bias and scale/misalignment estimates, is rotated into the navigation frame (z up)
+and gravity removed, a_n = R(q)(I + M)⁻¹(f − β) − [0, 0, g] (Titterton & Weston 2004, eq. 3.28
+at low speed). Each axis then runs the thesis's constant-acceleration ("Wiener") model (thesis
+eqs. 4.22–4.31) with each sample's own Δt (F and Q are the closed forms of
+:func:`imulib.models.constant_acceleration`, :func:`wiener_steps`), augmented by one state: the
+slowly varying error ℓ of a_n — gravity leaked by the attitude error (a tilt δ leaks g·δ into
+the horizontal axes) and what remains of the accelerometer's bias and scale errors — a
+Gauss–Markov process whose σ comes from the attitude filter's own covariance
+(:func:`leaked_gravity_std`). Treated as white noise, as a plain Wiener filter would, this error
+averages out in the filter's mind while in fact it is integrated twice; the position σ is then
+far too narrow.
 
 Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself says it is still
 (no rotation, and no more accelerometer scatter than at the record's initial rest: a moving
@@ -38,7 +39,7 @@ from .attitude import AttitudeResult, quat_to_matrix
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
-    "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "LEAK_DEFAULTS", "nav_acceleration",
+    "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "nav_acceleration",
     "detect_still", "leaked_gravity_std", "simulate_leaked_gravity", "wiener_position",
     "wiener_steps",
     "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
@@ -337,7 +338,6 @@ _TRUTH_P = ["truth_x_m", "truth_y_m", "truth_z_m"]
 #: are for uncalibrated input): the accelerometer bias is estimated, with a prior of the order
 #: of the datasheets' zero-g offsets (LSM303D ±60 mg, MPU-6050 ±50–80 mg typical).
 ATTITUDE_DEFAULTS = {"accel_bias0_std": 0.5}
-LEAK_DEFAULTS = {"tilt_fraction": 0.5, "scale_std": 0.01}
 
 
 def track(
@@ -368,7 +368,7 @@ def track(
     f, w = df[_ACCEL].to_numpy(float), df[_GYRO].to_numpy(float)
     att = attitude_ekf(t, w, f, **(ATTITUDE_DEFAULTS | (attitude_options or {})))
     still = detect_still(t, w, f) if zupt else None
-    leak = leaked_gravity_std(att, **(LEAK_DEFAULTS | (leak_options or {})))
+    leak = leaked_gravity_std(att, **(leak_options or {}))
     pos = wiener_position(
         t, nav_acceleration(att, f), leak_std=leak, still=still, **(position_options or {})
     )
