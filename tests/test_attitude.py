@@ -122,6 +122,16 @@ def test_one_step_filter_equals_filterpy_driven_with_the_same_model(accel_scale_
         np.testing.assert_allclose(P, res.P[k], rtol=1e-9, atol=1e-15)
 
 
+def _true_orientation_and_gravity(gyro, dt):
+    """The orientation that the body rates ``gyro`` (rad/s, held over each step ``dt``) produce
+    from level, exactly, and gravity in sensor axes, R(q)ᵀ [0, 0, g]."""
+    q = np.empty((len(gyro), 4))
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    for k in range(1, len(gyro)):
+        q[k] = quat_multiply(q[k - 1], quat_exp(gyro[k - 1] * dt))
+    return q, np.einsum("nji,j->ni", quat_to_matrix(q), [0.0, 0.0, G])
+
+
 def test_accelerometer_bias_is_found_once_the_sensor_turns():
     # A sensor that rests, then turns 90 deg about x and rests again, with a constant
     # accelerometer bias beta. At rest alone beta cannot be told from a tilt (the first rest);
@@ -135,11 +145,8 @@ def test_accelerometer_bias_is_found_once_the_sensor_turns():
     t = np.arange(0, 30.0, dt)
     turning = (t >= 10.0) & (t < 12.0)
     gyro = np.where(turning[:, None], [rate, 0.0, 0.0], 0.0)
-    q = np.empty((t.size, 4))
-    q[0] = [1.0, 0.0, 0.0, 0.0]
-    for k in range(1, t.size):
-        q[k] = quat_multiply(q[k - 1], quat_exp(gyro[k - 1] * dt))
-    accel = np.einsum("nji,j->ni", quat_to_matrix(q), [0.0, 0.0, G]) + beta
+    q, gravity_sensor = _true_orientation_and_gravity(gyro, dt)
+    accel = gravity_sensor + beta
     res = attitude_ekf(t, gyro, accel, accel_noise=0.05, gyro_noise=1e-4, bias_walk=0.0,
                        bias0_std=1e-6, accel_bias0_std=0.5)  # fmt: skip
     assert np.abs(res.accel_bias[-1, 1:] - beta[1:]).max() < 0.02
@@ -169,11 +176,7 @@ def test_accelerometer_scale_and_misalignment_are_found_as_gravity_visits_the_ax
         gyro += [turn, np.zeros((500, 3))]
     gyro = np.concatenate(gyro)
     t = np.arange(len(gyro)) * dt
-    q = np.empty((t.size, 4))
-    q[0] = [1.0, 0.0, 0.0, 0.0]
-    for k in range(1, t.size):
-        q[k] = quat_multiply(q[k - 1], quat_exp(gyro[k - 1] * dt))
-    gravity_sensor = np.einsum("nji,j->ni", quat_to_matrix(q), [0.0, 0.0, G])
+    q, gravity_sensor = _true_orientation_and_gravity(gyro, dt)
     accel = gravity_sensor @ (np.eye(3) + M).T + beta
     res = attitude_ekf(t, gyro, accel, accel_noise=0.05, gyro_noise=1e-4, bias_walk=0.0,
                        bias0_std=1e-6, accel_bias0_std=0.5, accel_scale_std=0.03)  # fmt: skip
