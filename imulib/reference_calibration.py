@@ -8,6 +8,11 @@ robot's pose as the reference, three error sources can be measured on real recor
   integrated rate, Δθ_ref ≈ A Σ ω_k Δt_k − b T, one linear least-squares problem per axis
   (the thesis's error model eq. 3.3 for the gyro, with T = A⁻¹). A = C·S (polar decomposition:
   C a rotation, the mounting misalignment; S symmetric, the scale factors on its diagonal).
+* **Has the board moved?** (:func:`mounting_change`). A calibration carried over from other
+  recordings assumes the board sits on the tool as it did then. On a new recording, the small
+  rotation D with Δθ_ref ≈ D Σ(Aω − b)Δt (three parameters, Gauss–Newton) is what the mounting
+  changed by; D = I if the board was not moved. The sensor's own attitude is then the robot's
+  turned by D, R_sensor = R_tool D.
 * **Sensor-to-robot latency** (:func:`imulib.navigation.truth_latency`), applied first.
 * **Accelerometer bias, scale, misalignment** (:func:`specific_force_windows`): over short
   windows the robot's specific force in tool axes is known from its orientation and its
@@ -30,7 +35,8 @@ from scipy.linalg import polar
 from .navigation import _GYRO, _truth_ok, truth_in_nav_frame
 
 __all__ = [
-    "GyroCalibration", "gyro_against_reference", "specific_force_windows", "rotation_angles_deg",
+    "GyroCalibration", "MountingChange", "gyro_against_reference", "mounting_change",
+    "specific_force_windows", "rotation_angles_deg",
 ]  # fmt: skip
 
 
@@ -67,6 +73,31 @@ class GyroCalibration:
     def correct(self, gyro_rads) -> np.ndarray:
         """ω_corrected = A ω − b, (N, 3)."""
         return np.asarray(gyro_rads, float) @ self.A.T - self.bias
+
+
+@dataclass(frozen=True, eq=False)
+class MountingChange:
+    """Result of :func:`mounting_change`.
+
+    Attributes
+    ----------
+    rotation_vector : (3,) ndarray
+        φ, rad: D = Exp(φ) takes the calibrated axes into the tool axes of this recording.
+    rotation_vector_se : (3,) ndarray
+        Standard errors of φ, rad.
+    n_windows : int
+    """
+
+    rotation_vector: np.ndarray
+    rotation_vector_se: np.ndarray
+    n_windows: int
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """D, (3, 3)."""
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_rotvec(self.rotation_vector).as_matrix()
 
 
 def rotation_angles_deg(R) -> np.ndarray:
@@ -141,6 +172,62 @@ def gyro_against_reference(
         A=A, A_se=se[:3].T, bias=b, bias_se=se[3], scale=np.diag(S).copy(), mounting=C,
         residual_rms=float(np.sqrt(np.mean(resid**2))), n_windows=len(X),
     )  # fmt: skip
+
+
+def mounting_change(
+    df, calibration: GyroCalibration, latency_s: float = 0.0, *, window_s: float = 0.1,
+    min_rate: float = 0.05, iterations: int = 4,
+) -> MountingChange:  # fmt: skip
+    """How far one recording's mounting differs from a calibration's (module docstring).
+
+    Over the rotating windows of :func:`gyro_against_reference`, u = Σ(Aω − b)Δt is the
+    calibrated gyro's rotation increment and Δθ_ref the robot's. The rotation D = Exp(φ) that
+    best takes u into Δθ_ref is found by Gauss–Newton on Δθ_ref − Exp(φ)u ≈ −[Exp(φ)u]ₓ δφ;
+    standard errors σ̂²(JᵀJ)⁻¹ at the solution, as in :func:`gyro_against_reference`. The
+    calibration's scale and bias are taken as they are: only the rotation is refitted, so a
+    recording with too little rotation to calibrate on its own still tells whether the board
+    was turned about the axes it rotated about (a rotation about the only axis the robot turns
+    about cannot be seen: its standard error says so).
+
+    Parameters
+    ----------
+    df : DataFrame
+        One robot-mat recording (``t_s``, ``g*_rads``, ``truth_q*``).
+    calibration : GyroCalibration
+        Fitted on other recordings of the same board.
+    latency_s : float
+        Sensor latency behind the robot clock (:func:`imulib.navigation.truth_latency`).
+    window_s, min_rate : float
+        As in :func:`gyro_against_reference`.
+    iterations : int
+        Gauss–Newton steps (the change is a few degrees: two already agree to 10⁻⁶ rad).
+
+    Returns
+    -------
+    MountingChange
+    """
+    from scipy.spatial.transform import Rotation
+
+    from .attitude import skew
+
+    X, Y = _gyro_windows(df, latency_s, window_s, min_rate)
+    if len(X) < 10:
+        raise ValueError(f"only {len(X)} rotating windows: too little rotation to compare")
+    u = X[:, :3] @ calibration.A.T + X[:, 3:] * calibration.bias  # Σ(Aω − b)Δt; X[:, 3] is −T
+
+    def linearised(phi):
+        turned = Rotation.from_rotvec(phi).apply(u)
+        return -np.concatenate([skew(v) for v in turned]), (Y - turned).ravel()
+
+    phi = np.zeros(3)
+    for _ in range(iterations):
+        J, r = linearised(phi)
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        phi = (Rotation.from_rotvec(step) * Rotation.from_rotvec(phi)).as_rotvec()
+    J, r = linearised(phi)
+    sigma2 = r @ r / (r.size - 3)
+    se = np.sqrt(sigma2 * np.diag(np.linalg.inv(J.T @ J)))
+    return MountingChange(rotation_vector=phi, rotation_vector_se=se, n_windows=len(X))
 
 
 def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2):

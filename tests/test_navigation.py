@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from imulib import attitude, datasets, models, navigation
+from imulib import attitude, datasets, models, navigation, reference_calibration
 from imulib.reference_calibration import gyro_against_reference
 from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
 
@@ -167,14 +167,13 @@ def test_wiener_position_filters_each_column_on_its_own():
         np.testing.assert_allclose(both.std[:, j], one.std[:, 0], rtol=1e-12)
 
 
-def test_gyro_calibration_recovers_a_known_scale_and_mounting():
-    # Simulate: the gyro reads S^-1 C^T omega_tool, and the reference is the true rotation.
-    rng = np.random.default_rng(7)
+def _rotating_record(C, S, seed=7, gyro_noise=0.0):
+    """A robot-mat-like record: the gyro reads S^-1 C^T omega_tool (+ white noise, rad/s), the
+    truth is the exact rotation of the tool."""
+    rng = np.random.default_rng(seed)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.02, 4000))])
     omega = np.column_stack([np.sin(0.7 * t), np.cos(0.5 * t), 0.6 * np.sin(0.3 * t + 1)])
-    C = attitude.quat_to_matrix(attitude.quat_exp([0.01, -0.02, 0.06]))
-    S = np.diag([1.14, 1.16, 1.10])
-    gyro = omega @ np.linalg.inv(C @ S).T
+    gyro = omega @ np.linalg.inv(C @ S).T + rng.normal(scale=gyro_noise, size=omega.shape)
     q = np.empty((t.size, 4))
     q[0] = [1, 0, 0, 0]
     for k in range(1, t.size):
@@ -183,10 +182,46 @@ def test_gyro_calibration_recovers_a_known_scale_and_mounting():
                        **{f"truth_q{c}": q[:, i] for i, c in enumerate("wxyz")},
                        **{f"truth_{a}_m": np.zeros(t.size) for a in "xyz"}})  # fmt: skip
     df.attrs["line"] = np.arange(1, t.size + 1)
-    cal = gyro_against_reference(df, window_s=0.1)
-    np.testing.assert_allclose(cal.scale, np.diag(S), atol=2e-3)
-    np.testing.assert_allclose(cal.mounting, C, atol=2e-3)
+    return df
+
+
+MOUNTING = attitude.quat_to_matrix(attitude.quat_exp([0.01, -0.02, 0.06]))
+GYRO_SCALE = np.diag([1.14, 1.16, 1.10])
+
+
+def test_gyro_calibration_recovers_a_known_scale_and_mounting():
+    cal = gyro_against_reference(_rotating_record(MOUNTING, GYRO_SCALE), window_s=0.1)
+    np.testing.assert_allclose(cal.scale, np.diag(GYRO_SCALE), atol=2e-3)
+    np.testing.assert_allclose(cal.mounting, MOUNTING, atol=2e-3)
     np.testing.assert_allclose(cal.bias, 0.0, atol=1e-3)
+
+
+def test_mounting_change_finds_a_board_turned_between_recordings():
+    # Chapter 6: three boards sit about 3.4 deg differently about z on path 4. Simulate it: the
+    # calibration comes from one recording; on the next the board is turned by D (the gyro then
+    # reads (D C S)^-1 omega_tool), with the gyro noise of the robot files (0.02 rad/s/sqrt(Hz)
+    # at ~100 Hz: 0.2 rad/s per sample). The change must be found within 3 of its standard
+    # errors, and with no change the estimate must be zero within 3 of them.
+    cal = gyro_against_reference(_rotating_record(MOUNTING, GYRO_SCALE), window_s=0.1)
+    phi_true = np.array([0.004, -0.006, -0.059])
+    D = attitude.quat_to_matrix(attitude.quat_exp(phi_true))
+    errors, ses = [], []
+    for seed in range(30):
+        moved = reference_calibration.mounting_change(
+            _rotating_record(D @ MOUNTING, GYRO_SCALE, seed=100 + seed, gyro_noise=0.2), cal
+        )
+        errors.append(moved.rotation_vector - phi_true)
+        ses.append(moved.rotation_vector_se)
+    errors, ses = np.array(errors), np.array(ses)
+    assert (np.abs(errors) < 3 * ses).mean() >= 0.95
+    # the standard errors are honest: the spread over 30 noise draws agrees with them (a sample
+    # standard deviation from 30 draws is within 30 % of the true one with ~95 % probability)
+    np.testing.assert_allclose(errors.std(axis=0), ses.mean(axis=0), rtol=0.3)
+    np.testing.assert_allclose(moved.matrix, D, atol=5 * ses.max())
+    same = reference_calibration.mounting_change(
+        _rotating_record(MOUNTING, GYRO_SCALE, seed=99, gyro_noise=0.2), cal
+    )
+    assert (np.abs(same.rotation_vector) < 3 * same.rotation_vector_se).all()
 
 
 def test_truth_latency_of_the_robot_files_is_about_95_ms():
