@@ -200,7 +200,7 @@ def mounting_change(
     window_s, min_rate : float
         As in :func:`gyro_against_reference`.
     iterations : int
-        Gauss–Newton steps (the change is a few degrees: two already agree to 10⁻⁶ rad).
+        Gauss–Newton steps (on the robot files two steps agree with six to 0.002°).
 
     Returns
     -------

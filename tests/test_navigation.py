@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from imulib import attitude, datasets, models, navigation, reference_calibration
-from imulib.reference_calibration import gyro_against_reference
+from imulib import attitude, datasets, models, navigation
+from imulib.reference_calibration import gyro_against_reference, mounting_change
 from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
 
 
@@ -199,15 +199,15 @@ def test_gyro_calibration_recovers_a_known_scale_and_mounting():
 def test_mounting_change_finds_a_board_turned_between_recordings():
     # Chapter 6: three boards sit about 3.4 deg differently about z on path 4. Simulate it: the
     # calibration comes from one recording; on the next the board is turned by D (the gyro then
-    # reads (D C S)^-1 omega_tool), with the gyro noise of the robot files (0.02 rad/s/sqrt(Hz)
-    # at ~100 Hz: 0.2 rad/s per sample). The change must be found within 3 of its standard
-    # errors, and with no change the estimate must be zero within 3 of them.
+    # reads (D C S)^-1 omega_tool), with white gyro noise of 0.2 rad/s per sample (the chapter's
+    # sigma_g = 0.02 rad/s/sqrt(Hz) at ~100 Hz). The change must be found within 3 of its
+    # standard errors, and with no change the estimate must be zero within 3 of them.
     cal = gyro_against_reference(_rotating_record(MOUNTING, GYRO_SCALE), window_s=0.1)
     phi_true = np.array([0.004, -0.006, -0.059])
     D = attitude.quat_to_matrix(attitude.quat_exp(phi_true))
     errors, ses = [], []
     for seed in range(30):
-        moved = reference_calibration.mounting_change(
+        moved = mounting_change(
             _rotating_record(D @ MOUNTING, GYRO_SCALE, seed=100 + seed, gyro_noise=0.2), cal
         )
         errors.append(moved.rotation_vector - phi_true)
@@ -218,9 +218,7 @@ def test_mounting_change_finds_a_board_turned_between_recordings():
     # standard deviation from 30 draws is within 30 % of the true one with ~95 % probability)
     np.testing.assert_allclose(errors.std(axis=0), ses.mean(axis=0), rtol=0.3)
     np.testing.assert_allclose(moved.matrix, D, atol=5 * ses.max())
-    same = reference_calibration.mounting_change(
-        _rotating_record(MOUNTING, GYRO_SCALE, seed=99, gyro_noise=0.2), cal
-    )
+    same = mounting_change(_rotating_record(MOUNTING, GYRO_SCALE, seed=99, gyro_noise=0.2), cal)
     assert (np.abs(same.rotation_vector) < 3 * same.rotation_vector_se).all()
 
 
