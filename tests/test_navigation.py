@@ -222,6 +222,16 @@ def test_mounting_change_finds_a_board_turned_between_recordings():
     assert (np.abs(same.rotation_vector) < 3 * same.rotation_vector_se).all()
 
 
+def test_mounting_change_refuses_a_record_without_rotation():
+    # A robot at rest has no rotating window: there is nothing to compare, and it says so.
+    cal = gyro_against_reference(_rotating_record(MOUNTING, GYRO_SCALE), window_s=0.1)
+    still = _rotating_record(MOUNTING, GYRO_SCALE)
+    still[["gx_rads", "gy_rads", "gz_rads"]] = 0.0
+    still[["truth_qw", "truth_qx", "truth_qy", "truth_qz"]] = [1.0, 0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="only 0 rotating windows"):
+        mounting_change(still, cal)
+
+
 def test_truth_latency_of_the_robot_files_is_about_95_ms():
     # Chapter 6: 85-105 ms on all 14 files (cross-correlation of angular speeds).
     df = datasets.load("robot-mpu9150-path1")
