@@ -199,9 +199,9 @@ def test_gyro_calibration_recovers_a_known_scale_and_mounting():
 def test_mounting_change_finds_a_board_turned_between_recordings():
     # Chapter 6: three boards sit about 3.4 deg differently about z on path 4. Simulate it: the
     # calibration comes from one recording; on the next the board is turned by D (the gyro then
-    # reads (D C S)^-1 omega_tool), with white gyro noise of 0.2 rad/s per sample (the chapter's
-    # sigma_g = 0.02 rad/s/sqrt(Hz) at ~100 Hz). The change must be found within 3 of its
-    # standard errors, and with no change the estimate must be zero within 3 of them.
+    # reads (D C S)^-1 omega_tool), with white gyro noise of 0.2 rad/s per sample (sigma_g =
+    # 0.02 rad/s/sqrt(Hz) at ~100 Hz, twice the chapter's). The change must be found within 3 of
+    # its standard errors, and with no change the estimate must be zero within 3 of them.
     cal = gyro_against_reference(_rotating_record(MOUNTING, GYRO_SCALE), window_s=0.1)
     phi_true = np.array([0.004, -0.006, -0.059])
     D = attitude.quat_to_matrix(attitude.quat_exp(phi_true))
