@@ -41,8 +41,8 @@ from .sensors import STANDARD_GRAVITY_MPS2
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "nav_acceleration",
     "detect_still", "leaked_gravity_std", "simulate_leaked_gravity", "wiener_position",
-    "wiener_steps",
-    "track", "truth_latency", "truth_in_nav_frame", "evaluate", "nis_verdict", "track_command",
+    "wiener_steps", "track", "truth_latency", "truth_in_nav_frame", "truth_ok", "evaluate",
+    "nis_verdict", "track_command",
 ]  # fmt: skip
 
 
@@ -388,7 +388,7 @@ def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float
     """
     from scipy.spatial.transform import Rotation, Slerp
 
-    t, ok = df["t_s"].to_numpy(float), _truth_ok(df)
+    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
     rot = Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]])
     slerp = Slerp(t[ok], rot)
     h = 0.05
@@ -401,8 +401,12 @@ def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float
     return float(lags[int(np.argmax(corr))] * step_s)
 
 
-def _truth_ok(df):
-    """Samples whose truth quaternion was not renormalised by the decoder."""
+def truth_ok(df) -> np.ndarray:
+    """(N,) bool: the samples whose truth can be scored against.
+
+    False where the decoder renormalised the truth quaternion (``df.attrs["truth_renormalised"]``,
+    1-based sample numbers: upstream interpolation across q → −q); all True otherwise.
+    """
     bad = df.attrs.get("truth_renormalised", [])
     if not len(bad):
         return np.ones(len(df), bool)
@@ -421,7 +425,7 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
 
     from .attitude import quat_exp, quat_multiply
 
-    t, ok = df["t_s"].to_numpy(float), _truth_ok(df)
+    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
     q = df[_TRUTH_Q].to_numpy(float)
     p = df[_TRUTH_P].to_numpy(float)
     if latency_s:
@@ -451,7 +455,7 @@ def evaluate(df, out, att: AttitudeResult, *, latency_s: float | None = None) ->
 
     latency = truth_latency(df) if latency_s is None else latency_s
     q_nav, p_nav = truth_in_nav_frame(df, latency)
-    ok = _truth_ok(df)
+    ok = truth_ok(df)
     e_tilt = tilt_error(att.q, q_nav)[ok]
     c = att.tilt_cov()[ok]
     s_tilt = np.sqrt(np.stack([c[:, 0, 0], c[:, 1, 1]], axis=1))

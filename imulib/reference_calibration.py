@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import polar
 
-from .navigation import _GYRO, _truth_ok, truth_in_nav_frame
+from .navigation import _GYRO, truth_in_nav_frame, truth_ok
 
 __all__ = [
     "GyroCalibration", "MountingChange", "gyro_against_reference", "mounting_change",
@@ -115,7 +115,7 @@ def _gyro_windows(df, latency_s, window_s, min_rate):
     w = df[_GYRO].to_numpy(float)
     q_nav, _ = truth_in_nav_frame(df, latency_s)
     R = Rotation.from_quat(q_nav[:, [1, 2, 3, 0]])
-    ok = _truth_ok(df)
+    ok = truth_ok(df)
     rows_x, rows_y = [], []
     edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))
     for i0, i1 in zip(edges[:-1], edges[1:], strict=True):
@@ -252,7 +252,7 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
     f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
     w = np.linalg.norm(df[_GYRO].to_numpy(float), axis=1)
     q_nav, p_nav = truth_in_nav_frame(df, latency_s)
-    ok = _truth_ok(df)
+    ok = truth_ok(df)
     edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))
     idx = [(i0, i1) for i0, i1 in zip(edges[:-1], edges[1:], strict=True) if i1 - i0 >= 3]
     tm = np.array([t[i0:i1].mean() for i0, i1 in idx])
