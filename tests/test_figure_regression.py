@@ -73,6 +73,6 @@ def test_the_nudged_run_really_differed_from_the_committed_one(regenerated):
     out, log = regenerated
     events = figure_saves(log, out)
     kept = [e for e in events if e["status"] == "kept"]
-    # Measured: 7 of the 66 figures kept, up to RMS 0.07 (13 of 64 before the chapters changed).
+    # Measured: 7 of the 66 figures kept, up to RMS 0.05 (13 of 64 before the chapters changed).
     assert len(kept) >= 3, f"only {len(kept)} of {len(events)} figures differed"
     assert 0 < max(e["rms"] for e in kept) <= plotting.RMS_TOLERANCE
