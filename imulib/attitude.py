@@ -35,7 +35,10 @@ Accelerometer update: at low acceleration the sensor reads the specific force of
     P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ                           (Joseph form)
 
 R_a = σ_a² I is inflated by the squared departure of |f_m| from g (the body's own acceleration
-is a measurement error for this model). Gravity fixes the two tilt angles (roll, pitch) and the
+is a measurement error for this model). Optionally a gate skips the update of a sample whose
+f_m points more than a set angle away from h (x-io Fusion's "acceleration rejection"): a robust
+step for heavy-tailed accelerometer errors, which cannot recover from an attitude error larger
+than the gate (it has no timeout). Gravity fixes the two tilt angles (roll, pitch) and the
 bias on the horizontal axes; heading is unobservable without a magnetometer: its variance grows
 as σ_g² t and its error as the integrated z-gyro error.
 
@@ -156,7 +159,8 @@ class AttitudeResult:
         Error-state covariance [δθ (sensor frame, rad²), δb ((rad/s)²), δβ ((m/s²)²)], and
         δM (row-major, dimensionless²) when the scale/misalignment matrix is estimated.
     nis : ndarray, shape (N,)
-        Normalised innovation squared of each accelerometer update (3 degrees of freedom).
+        Normalised innovation squared of each accelerometer update (3 degrees of freedom);
+        NaN where the update was gated out.
     accel_bias : ndarray, shape (N, 3)
         Accelerometer bias estimate β, m/s², sensor axes (zeros if not estimated).
     accel_scale : ndarray, shape (N, 3, 3)
@@ -164,6 +168,9 @@ class AttitudeResult:
         not estimated.
     g : float
         Gravity magnitude the filter used, m/s².
+    accel_gated : ndarray of bool, shape (N,), optional
+        Samples whose accelerometer update the gate skipped (``accel_gate_deg``); None when the
+        result was built without one.
     """
 
     t_s: np.ndarray
@@ -174,6 +181,7 @@ class AttitudeResult:
     accel_bias: np.ndarray
     accel_scale: np.ndarray
     g: float = STANDARD_GRAVITY_MPS2
+    accel_gated: np.ndarray | None = None
 
     def _nav_cov(self, block: slice) -> np.ndarray:
         """(N, 3, 3) covariance of a sensor-frame block of the error state, in the nav frame."""
@@ -319,6 +327,7 @@ def attitude_ekf(
     accel_bias_walk: float = 0.0,
     accel_scale_std: float = 0.0,
     gyro_scale_std: float = 0.0,
+    accel_gate_deg: float = 0.0,
     q0=None,
     init_samples: int = 10,
     g: float = STANDARD_GRAVITY_MPS2,
@@ -358,6 +367,11 @@ def attitude_ekf(
     gyro_scale_std : float
         Relative σ_s of the gyro's remaining scale-factor and misalignment errors (after
         calibration: how far calibrations of the same board disagree), dimensionless.
+    accel_gate_deg : float
+        Skip the accelerometer update of a sample whose specific force is more than this angle,
+        degrees, from the predicted one h (the sample's gyro is still used). 0 (the default):
+        no gate. The skipped samples are listed in ``accel_gated``. Without a timeout a gate
+        locks the accelerometer out after an attitude error larger than itself.
     q0 : (4,) array_like, optional
         Initial orientation; default from the mean of the first ``init_samples``
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
@@ -378,6 +392,8 @@ def attitude_ekf(
         raise ValueError("t_s must have at least two strictly increasing samples")
     if not (np.isfinite(omega).all() and np.isfinite(f).all()):
         raise ValueError("gyro and accel must be finite (drop bad samples first)")
+    if not 0.0 <= accel_gate_deg < 180.0:
+        raise ValueError(f"accel_gate_deg must be in [0, 180), got {accel_gate_deg}")
     q = quat_from_accel(f[:init_samples].mean(axis=0)) if q0 is None else np.asarray(q0, float)
     b, beta = np.zeros(3), np.zeros(3)
     M = np.zeros((3, 3)) if accel_scale_std > 0 else None
@@ -389,6 +405,8 @@ def attitude_ekf(
     P[3:6, 3:6] = np.eye(3) * bias0_std**2
     P[6:9, 6:9] = np.eye(3) * accel_bias0_std**2
     P[9:, 9:] = np.eye(n_states - 9) * accel_scale_std**2
+    gate_cos = math.cos(math.radians(accel_gate_deg)) if accel_gate_deg > 0 else None
+    gated = np.zeros(n, bool)
     qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     Ms = np.zeros((n, 3, 3))
     Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
@@ -398,10 +416,24 @@ def attitude_ekf(
             q, b, P, _, _ = propagate(
                 q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
             )
-        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g)
+        if gate_cos is not None:
+            h = accel_model(q, g, beta, M)[0]
+            gated[k] = f[k] @ h < gate_cos * math.sqrt((f[k] @ f[k]) * (h @ h))
+        if gated[k]:
+            nis[k] = np.nan
+        else:
+            q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g)
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
         if M is not None:
             Ms[k] = M
     return AttitudeResult(
-        t_s=t, q=qs, bias=bs, P=Ps, nis=nis, accel_bias=betas, accel_scale=Ms, g=g
+        t_s=t,
+        q=qs,
+        bias=bs,
+        P=Ps,
+        nis=nis,
+        accel_bias=betas,
+        accel_scale=Ms,
+        g=g,
+        accel_gated=gated,
     )

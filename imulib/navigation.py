@@ -482,11 +482,13 @@ def nis_verdict(nis_values, dof: int, *, alpha: float = 0.05) -> dict:
     """Mean NIS against its two-sided χ² bounds (Bar-Shalom et al. 2001, §5.4.2).
 
     Returns ``{"mean_nis", "nis_bounds": [lo, hi], "fits": bool, "verdict": text}``; the text
-    says "the model does not fit this data" when the mean is outside the bounds.
+    says "the model does not fit this data" when the mean is outside the bounds. NaN values
+    (updates not made, e.g. gated out by :func:`imulib.attitude.attitude_ekf`) are not counted.
     """
     from scipy.stats import chi2
 
     v = np.asarray(nis_values, float).ravel()
+    v = v[~np.isnan(v)]
     count = v.size
     lo = float(chi2.ppf(alpha / 2, dof * count) / count)
     hi = float(chi2.ppf(1 - alpha / 2, dof * count) / count)

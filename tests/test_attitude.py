@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
+from imulib import navigation
 from imulib.attitude import (
     accel_model,
     attitude_ekf,
@@ -192,8 +193,59 @@ def test_accelerometer_scale_and_misalignment_are_found_as_gravity_visits_the_ax
     np.testing.assert_allclose(first_rest[:, :2], 0.03, rtol=1e-3)
 
 
+def _still_level(duration_s=5.0, dt=0.01):
+    t = np.arange(0.0, duration_s, dt)
+    return t, np.zeros((t.size, 3)), np.tile([0.0, 0.0, G], (t.size, 1))
+
+
+def _tilt_deg(q, q_true=(1.0, 0.0, 0.0, 0.0)):
+    return np.degrees(np.linalg.norm(tilt_error(q[None], np.asarray(q_true)[None]), axis=1))[0]
+
+
+def test_accelerometer_gate_skips_exactly_the_samples_beyond_it():
+    # x-io Fusion's "acceleration rejection", in the EKF. A still, level sensor whose
+    # accelerometer reads 30 deg off gravity for 0.5 s (a knock): with a 10 deg gate exactly
+    # those samples are gated and their NIS is NaN; over them the attitude is the gyro's alone
+    # (zero rate: unchanged, to rounding) and, with the bias known (prior 0), the covariance
+    # follows P <- P + Q with F = I: its trace grows by 3 sigma_g^2 per second (closed form).
+    # Without the gate the knock tilts the filter by more than a degree.
+    t, gyro, accel = _still_level()
+    knock = (t >= 2.0) & (t < 2.5)
+    accel[knock] = G * np.array([np.sin(np.radians(30.0)), 0.0, np.cos(np.radians(30.0))])
+    opts = dict(accel_noise=0.5, gyro_noise=1e-3, bias0_std=0.0, bias_walk=0.0)
+    gated = attitude_ekf(t, gyro, accel, accel_gate_deg=10.0, **opts)
+    np.testing.assert_array_equal(gated.accel_gated, knock)
+    assert np.isnan(gated.nis[knock]).all() and np.isfinite(gated.nis[~knock]).all()
+    before, last = np.flatnonzero(knock)[0] - 1, np.flatnonzero(knock)[-1]
+    assert abs(gated.q[last] @ gated.q[before]) == pytest.approx(1.0, abs=1e-12)
+    grow = np.trace(gated.P[last, :3, :3]) - np.trace(gated.P[before, :3, :3])
+    assert grow == pytest.approx(3 * 1e-3**2 * (t[last] - t[before]), rel=1e-9)
+    assert _tilt_deg(gated.q[last]) < 1e-6
+    plain = attitude_ekf(t, gyro, accel, **opts)
+    assert not plain.accel_gated.any() and _tilt_deg(plain.q[last]) > 1.0
+    # the NIS verdict counts the updates made, not the gated samples
+    v = navigation.nis_verdict(gated.nis, 3)
+    assert v["mean_nis"] == pytest.approx(np.mean(gated.nis[~knock]))
+    assert v["nis_bounds"] == navigation.nis_verdict(gated.nis[~knock], 3)["nis_bounds"]
+
+
+def test_a_gate_never_recovers_from_an_error_larger_than_itself():
+    # The price of a gate without a timeout (chapter 6, MPU6050RM3100 path 1): started 20 deg
+    # off with a 10 deg gate, every update is gated and the error stays 20 deg; without the
+    # gate the same start converges to the level attitude.
+    t, gyro, accel = _still_level()
+    opts = dict(q0=quat_exp([np.radians(20.0), 0.0, 0.0]), tilt0_std=np.radians(30.0),
+                accel_noise=0.5, gyro_noise=1e-3, bias0_std=0.0, bias_walk=0.0)  # fmt: skip
+    gated = attitude_ekf(t, gyro, accel, accel_gate_deg=10.0, **opts)
+    assert gated.accel_gated.all()
+    assert _tilt_deg(gated.q[-1]) == pytest.approx(20.0, abs=1e-9)
+    assert _tilt_deg(attitude_ekf(t, gyro, accel, **opts).q[-1]) < 0.1
+
+
 def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="increasing"):
         attitude_ekf([0, 0], np.zeros((2, 3)), np.ones((2, 3)))
     with pytest.raises(ValueError, match="finite"):
         attitude_ekf([0, 1], np.full((2, 3), np.nan), np.ones((2, 3)))
+    with pytest.raises(ValueError, match="accel_gate_deg"):
+        attitude_ekf([0, 1], np.zeros((2, 3)), np.ones((2, 3)), accel_gate_deg=-1.0)
