@@ -31,6 +31,7 @@ J.-O. Nilsson, J. Rantakokko, "Zero-velocity detection — an algorithm evaluati
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -490,6 +491,14 @@ def nis_verdict(nis_values, dof: int, *, alpha: float = 0.05) -> dict:
     v = np.asarray(nis_values, float).ravel()
     v = v[~np.isnan(v)]
     count = v.size
+    if count == 0:
+        verdict = "no updates were made, so the NIS says nothing about the model"
+        return {
+            "mean_nis": math.nan,
+            "nis_bounds": [math.nan] * 2,
+            "fits": False,
+            "verdict": verdict,
+        }
     lo = float(chi2.ppf(alpha / 2, dof * count) / count)
     hi = float(chi2.ppf(1 - alpha / 2, dof * count) / count)
     mean = float(v.mean())

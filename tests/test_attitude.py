@@ -238,6 +238,7 @@ def test_a_gate_never_recovers_from_an_error_larger_than_itself():
                 accel_noise=0.5, gyro_noise=1e-3, bias0_std=0.0, bias_walk=0.0)  # fmt: skip
     gated = attitude_ekf(t, gyro, accel, accel_gate_deg=10.0, **opts)
     assert gated.accel_gated.all()
+    assert navigation.nis_verdict(gated.nis, 3)["fits"] is False  # nothing to judge, not a fit
     assert _tilt_deg(gated.q[-1]) == pytest.approx(20.0, abs=1e-9)
     assert _tilt_deg(attitude_ekf(t, gyro, accel, **opts).q[-1]) < 0.1
 
