@@ -291,12 +291,16 @@ def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     return scale @ gravity + accel_bias, H
 
 
-def update(q, b, beta, M, P, f, accel_noise, g):
+def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
     """One accelerometer update (module docstring); returns q, b, β, M, P, NIS.
 
     M is the accelerometer scale/misalignment estimate, or None when it is not estimated.
+    With ``gate_cos``, a sample whose f is further from h than the angle of that cosine is not
+    used: the state comes back unchanged and the NIS is NaN.
     """
     h, H = accel_model(q, g, beta, M)
+    if gate_cos is not None and f @ h < gate_cos * math.sqrt((f @ f) * (h @ h)):
+        return q, b, beta, M, P, math.nan
     var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
     HP = H @ P
     S = HP @ H.T + var * np.eye(3)
@@ -406,7 +410,6 @@ def attitude_ekf(
     P[6:9, 6:9] = np.eye(3) * accel_bias0_std**2
     P[9:, 9:] = np.eye(n_states - 9) * accel_scale_std**2
     gate_cos = math.cos(math.radians(accel_gate_deg)) if accel_gate_deg > 0 else None
-    gated = np.zeros(n, bool)
     qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     Ms = np.zeros((n, 3, 3))
     Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
@@ -416,13 +419,7 @@ def attitude_ekf(
             q, b, P, _, _ = propagate(
                 q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
             )
-        if gate_cos is not None:
-            h = accel_model(q, g, beta, M)[0]
-            gated[k] = f[k] @ h < gate_cos * math.sqrt((f[k] @ f[k]) * (h @ h))
-        if gated[k]:
-            nis[k] = np.nan
-        else:
-            q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g)
+        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g, gate_cos)
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
         if M is not None:
             Ms[k] = M
@@ -435,5 +432,5 @@ def attitude_ekf(
         accel_bias=betas,
         accel_scale=Ms,
         g=g,
-        accel_gated=gated,
+        accel_gated=np.isnan(nis),  # inputs are finite, so only a gated update has no NIS
     )
