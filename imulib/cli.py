@@ -21,19 +21,21 @@ them.)
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
 import sys
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .logs import FORMATS, LogFormatError, read_log
-from .sampling import GAP_FACTOR, Sampling, describe_sampling
+from .channels import channel_problems
+from .files import Interrupted, OutputExists, Outputs, exit_on_signals
+from .logs import FORMATS, LogFormatError, _fields_for, read_log
+from .sampling import GAP_FACTOR, Sampling, check_nominal_rate_hz, describe_sampling
 from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = ["main"]
@@ -43,6 +45,10 @@ _SENSOR_OPTIONS = ("accel", "gyro", "mag")
 
 class CliError(Exception):
     """A failure to report on stderr with exit status 1."""
+
+
+class UsageError(CliError):
+    """A command line that cannot be right whatever the data: exit status 2, like argparse."""
 
 
 # --- files: inputs are only read; outputs are checked first and written atomically ----------
@@ -95,46 +101,47 @@ def _check_outputs(args, inputs, **outputs) -> dict:
             raise CliError(f"{path}: cannot write in {parent} (permission denied)")
         if path.exists() and not args.force:
             raise CliError(f"{path}: exists; use --force to overwrite it")
+        if path.suffix.lower() == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+            raise CliError(f"{path}: writing Parquet needs pyarrow, which is not installed "
+                           "(pip install pyarrow, or write .csv)")  # fmt: skip
         checked[option] = path
     return checked
 
 
 @contextmanager
-def _atomic(path: Path):
-    """Yield a temporary path next to ``path``; rename it to ``path`` only on success.
+def _writing(args):
+    """The outputs of one command (:class:`imulib.files.Outputs`): all written to temporary
+    files, then moved into place together, never over a file that appeared meanwhile unless
+    ``--force``; a failure or a signal leaves none of them."""
+    try:
+        with Outputs(overwrite=args.force) as outputs:
+            yield outputs
+    except OutputExists as e:
+        raise CliError(f"{e.filename}: {e.strerror}") from None
 
-    An interrupted or failed run leaves the old file (or none), never a half-written one.
-    """
+
+def _write(outputs: Outputs, path: Path, write) -> None:
+    """``write(tmp)`` the content of ``path``; name ``path`` (not the temporary) on failure."""
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        tmp = outputs.path(path)
     except OSError as e:
-        raise CliError(f"{path}: cannot write there ({e.strerror})") from None
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # the permissions of a plain open(path, "w"), not mkstemp's
+        raise CliError(f"{path}: cannot write there ({e.strerror or e})") from None
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except OSError as e:  # a full disk, say: name the output, not the temporary file
-        Path(tmp).unlink(missing_ok=True)
+        write(tmp)
+    except OSError as e:  # a full disk, say
         raise CliError(f"{path}: could not be written ({e.strerror or e})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 _CSV_ROWS = 20_000  # rows formatted at a time by _write_table (a few MB of text)
 
 
-def _write_csv(frame: pd.DataFrame, path: Path, **kwargs) -> None:
-    """Write ``frame`` atomically; floats as their shortest exact repr (they read back bit for
-    bit: no %.9g, which made 100 timestamps after 11.6 days of uptime 11)."""
-    with _atomic(path) as tmp:
-        if kwargs == {"index": False} and all(d == np.float64 for d in frame.dtypes):
-            _write_table(frame, tmp)
-        else:
-            frame.to_csv(tmp, **kwargs)
+def _write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> None:
+    """Write ``frame`` as one of ``outputs``; floats as their shortest exact repr (they read
+    back bit for bit: no %.9g, which made 100 timestamps after 11.6 days of uptime 11)."""
+    if kwargs == {"index": False} and all(d == np.float64 for d in frame.dtypes):
+        _write(outputs, path, lambda tmp: _write_table(frame, tmp))
+    else:
+        _write(outputs, path, lambda tmp: frame.to_csv(tmp, **kwargs))
 
 
 def _write_table(frame: pd.DataFrame, path: Path) -> None:
@@ -170,11 +177,18 @@ def _positive(text: str) -> float:
     return value
 
 
+def _rate(text: str) -> float:
+    try:
+        return check_nominal_rate_hz(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _add_input_options(p):
     p.add_argument(
         "--format", choices=("csv", *FORMATS), help="input format (default: csv for *.csv)"
     )
-    p.add_argument("--rate", type=_positive, metavar="HZ",
+    p.add_argument("--rate", type=_rate, metavar="HZ",
                    help="sample rate in Hz: needed for logs without timestamps; with timestamps "
                         "it must agree with them")  # fmt: skip
     p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
@@ -197,12 +211,43 @@ def _sensor_kwargs(args):
     return out
 
 
+def _format_options(args, fmt) -> list | None:
+    """Refuse (usage error) the input options that ``fmt`` would ignore, and bad ``--columns``;
+    return the column names of a ``columns`` log."""
+    columns = None
+    used = {"csv": set(), "robot-mat": {"--sensor", "--lenient"}}.get(fmt)
+    if used is None:  # a read_log text format: the sensors of the fields it has
+        if fmt == "columns":
+            if not args.columns:
+                raise UsageError("--format columns needs --columns NAME,NAME,... (every column)")
+            columns = [c.strip() for c in args.columns.split(",")]
+        try:
+            fields = _fields_for(fmt, columns, True)
+        except ValueError as e:
+            raise UsageError(f"--columns {args.columns!r}: {e}") from None
+        roles = {f.role for f in fields if f.role}
+        used = {"--lenient", "--columns"} if fmt == "columns" else {"--lenient"}
+        used |= {f"--{r}{s}" for r in roles for s in ("", "-full-scale")}
+    given = ["--columns", "--lenient", "--sensor"]
+    given += [f"--{r}{s}" for r in _SENSOR_OPTIONS for s in ("", "-full-scale")]
+    given = [o for o in given if getattr(args, o[2:].replace("-", "_")) not in (None, False)]
+    ignored = [o for o in given if o not in used]
+    if ignored:
+        takes = ", ".join(sorted(used)) or "none of them"
+        raise UsageError(
+            f"{', '.join(ignored)}: not used by --format {fmt} (it takes {takes}); "
+            "leave it out rather than have it ignored"
+        )
+    return columns
+
+
 def _read_input(path, args, progress_label=None) -> pd.DataFrame:
     """Read a log or CSV; ``df.attrs["sampling"]`` always holds its :class:`Sampling`."""
     path = _input_file(path)
     fmt = args.format or ("csv" if path.suffix.lower() == ".csv" else None)
     if fmt is None:
-        raise CliError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
+        raise UsageError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
+    columns = _format_options(args, fmt)
     if fmt == "csv":
         df = pd.read_csv(path)
         df.attrs.update(skipped=[], line=np.arange(2, len(df) + 2))  # line 1 is the header
@@ -224,11 +269,10 @@ def _read_input(path, args, progress_label=None) -> pd.DataFrame:
         return df
     if fmt == "robot-mat":
         if not args.sensor:
-            raise CliError(
+            raise UsageError(
                 f"{path}: robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
             )
         return read_log(path, fmt, sensor=args.sensor, rate_hz=args.rate, strict=not args.lenient)
-    columns = [c.strip() for c in args.columns.split(",")] if args.columns else None
     progress = _Progress(progress_label, not args.quiet) if progress_label else None
     return read_log(
         path, fmt, rate_hz=args.rate, strict=not args.lenient, columns=columns,
@@ -300,6 +344,13 @@ def _warn(warnings: list, message: str) -> None:
     print(f"imulib: warning: {message}", file=sys.stderr)
 
 
+def _channel_warnings(df, columns, warnings: list) -> list:
+    """Warn about saturated and dead channels (:func:`imulib.channels.channel_problems`)."""
+    for problem in channel_problems(df, columns):
+        _warn(warnings, problem)
+    return warnings
+
+
 class _Progress:
     """A one-line progress bar on stderr, only on a terminal and without --quiet."""
 
@@ -326,32 +377,52 @@ def _cmd_decode(args):
     out = _check_outputs(args, [args.log], output=(args.output, (".csv", ".parquet")))["output"]
     df = _read_input(args.log, args, progress_label="decode")
     sampling = _report_input(df, args)
-    if out.suffix.lower() == ".parquet":
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError as e:
-            raise CliError(f"writing Parquet needs pyarrow, which is not installed ({e})") from None
-        with _atomic(out) as tmp:
-            df.to_parquet(tmp, index=False)
-    else:
-        _write_csv(df, out, index=False)
+    warnings = _channel_warnings(df, None, [])
+    with _writing(args) as outputs:
+        if out.suffix.lower() == ".parquet":
+            _write(outputs, out, lambda tmp: df.to_parquet(tmp, index=False))
+        else:
+            _write_csv(outputs, df, out, index=False)
     if args.json:
         _print_json({"output": str(out), "rows": len(df), "columns": list(df.columns),
                      "skipped": df.attrs.get("skipped", []), "sampling": sampling,
-                     "gaps": sampling.gaps, "wraps": sampling.wraps})  # fmt: skip
+                     "gaps": sampling.gaps, "wraps": sampling.wraps,
+                     "warnings": warnings})  # fmt: skip
     elif not args.quiet:
         print(f"wrote {out}: {len(df)} rows, columns {', '.join(df.columns)}", file=sys.stderr)
 
 
 def _parse_taus(text):
+    """``--taus``: a keyword or a list of finite positive τ in s (argparse type: exit 2)."""
     if text in ("octave", "decade", "all"):
         return text
     try:
-        return np.array([float(v) for v in text.split(",")])
+        taus = np.array([float(v) for v in text.split(",")])
     except ValueError:
-        raise CliError(
-            f"--taus must be octave, decade, all or a list like 0.1,1,10: {text!r}"
+        raise argparse.ArgumentTypeError(
+            f"must be octave, decade, all or a list like 0.1,1,10 (s), got {text!r}"
         ) from None
+    if not (np.isfinite(taus) & (taus > 0)).all():
+        raise argparse.ArgumentTypeError(f"τ must be finite and positive (s), got {text!r}")
+    return taus
+
+
+def _check_taus(taus, n_samples: int, rate_hz: float) -> None:
+    """A τ list the record cannot have (longer than it, shorter than a sample): usage error."""
+    if isinstance(taus, str):
+        return
+    from .allan._checks import averaging_factors
+
+    longest = float(np.max(taus))
+    try:
+        if longest * rate_hz > n_samples:  # (before any int(): τ = 1e308 s overflows)
+            raise ValueError(
+                f"τ = {longest:g} s is longer than the record ({n_samples} samples at "
+                f"{rate_hz:g} Hz, {n_samples / rate_hz:g} s)"
+            )
+        averaging_factors(taus, rate_hz, n_samples, overlapping=True)
+    except ValueError as e:
+        raise UsageError(f"--taus: {e}") from None
 
 
 STREAM_THRESHOLD = 20_000_000  # samples: above this, stream with a progress bar
@@ -438,15 +509,17 @@ def _cmd_allan(args):
     df = _read_input(args.file, args, progress_label="allan")
     sampling = _report_input(df, args)
     x = _column(df, args.column, args.file)
+    warnings = _channel_warnings(df, [args.column], [])
     t = None if sampling.uniform else _times(df, sampling)
     del df  # memory: only the analysed column (and the times of an irregular record) stay
     x, rate, decision = _uniform_record(t, x, sampling, args.irregular, args.file)
     if not args.quiet:
         print(f"imulib: {decision}", file=sys.stderr)
-    taus = _parse_taus(args.taus)
+    taus = args.taus
     unit = args.unit if args.unit is not None else _unit_of(args.column)
     if x.size < 3:
         raise CliError(f"{args.file}: {x.size} sample(s); the Allan variance needs at least 3")
+    _check_taus(taus, x.size, rate)
     if x.size > STREAM_THRESHOLD:
         result = allan.adev_stream(
             x, rate, taus, unit=unit, progress=_Progress("allan", not args.quiet)
@@ -454,16 +527,16 @@ def _cmd_allan(args):
     else:
         result = allan.adev(x, rate, taus, unit=unit)
     terms = allan.noise_terms(result).to_frame()
-    warnings = []
     _allan_warnings(result, terms, x.size, warnings)
     table = pd.DataFrame(
         {"tau_s": result.tau_s, "adev": result.adev, "lo": result.lo, "hi": result.hi,
          "n": result.n}
     )  # fmt: skip
-    if out["csv"]:
-        _write_csv(table, out["csv"], index=False)
-    if out["output"]:
-        _plot_allan(result, out["output"], f"{Path(args.file).name}: {args.column}")
+    with _writing(args) as outputs:  # the CSV and the figure: both or neither
+        if out["csv"]:
+            _write_csv(outputs, table, out["csv"], index=False)
+        if out["output"]:
+            _plot_allan(outputs, result, out["output"], f"{Path(args.file).name}: {args.column}")
     if args.json:
         _print_json({"tau_s": result.tau_s, "adev": result.adev, "lo": result.lo,
                      "hi": result.hi, "n": result.n, "unit": unit, "rate_hz": rate,
@@ -498,24 +571,31 @@ def _pyplot():
     return plt
 
 
-def _save(fig, path: Path):
+def _save(outputs: Outputs, fig, path: Path):
     from .plotting import close
 
     suffix = path.suffix.lower()
-    with _atomic(path) as tmp:
-        fig.savefig(tmp, format=suffix[1:], metadata=_NO_DATES[suffix])
-    close(fig)
+    try:
+        _write(outputs, path, lambda tmp: fig.savefig(tmp, format=suffix[1:],
+                                                      metadata=_NO_DATES[suffix]))  # fmt: skip
+    finally:
+        close(fig)
 
 
-def _plot_allan(result, path, title):
+def _title(text: str) -> str:
+    """A file name as a figure title: its ``$`` are not Matplotlib mathtext."""
+    return text.replace("$", r"\$")
+
+
+def _plot_allan(outputs, result, path, title):
     fig, ax = _pyplot().subplots()
     ax.loglog(result.tau_s, result.adev, "o-", ms=3, label="overlapping ADEV")
     ax.fill_between(result.tau_s, result.lo, result.hi, alpha=0.3, label="68 % interval")
     ax.set_xlabel("averaging time τ [s]")
     ax.set_ylabel(f"σ(τ) [{result.unit or 'input units'}]")
-    ax.set_title(title)
+    ax.set_title(_title(title))
     ax.legend()
-    _save(fig, path)
+    _save(outputs, fig, path)
 
 
 # float64 keeps ~16 digits: a P0 this many times the measurement variance loses them all in
@@ -549,6 +629,7 @@ def _cmd_kalman(args):
     sampling = _report_input(df, args)
     columns = args.column
     z = np.column_stack([_column(df, c, args.file) for c in columns])
+    warnings = _channel_warnings(df, columns, [])
     t = _times(df, sampling)
     rate = sampling.nominal_rate_hz
     # Time is data: a record that is not uniform is filtered with each step's own interval.
@@ -563,7 +644,6 @@ def _cmd_kalman(args):
         1.0 / rate, args.q, args.r, axes=len(columns), measure=args.measure or default_measure,
         q_form=args.q_form,
     )  # fmt: skip
-    warnings = []
     _kalman_warnings(args, model, warnings)
     n = model.F.shape[0]
     result = kalman.run(
@@ -583,10 +663,12 @@ def _cmd_kalman(args):
     for i, name in enumerate(names):
         table[name] = result.x[:, i]
         table[f"std_{name}"] = std[:, i]
-    if out["csv"]:
-        _write_csv(table, out["csv"], index=False)
-    if out["output"]:
-        _plot_kalman(t, table, names, out["output"], f"{Path(args.file).name}: {args.model}")
+    with _writing(args) as outputs:  # the CSV and the figure: both or neither
+        if out["csv"]:
+            _write_csv(outputs, table, out["csv"], index=False)
+        if out["output"]:
+            _plot_kalman(outputs, t, table, names, out["output"],
+                         f"{Path(args.file).name}: {args.model}")  # fmt: skip
     summary = {
         "model": args.model,
         "state_names": names,
@@ -629,9 +711,10 @@ def _cmd_track(args):
         df, plot=out["output"] is not None, title=Path(args.file).name
     )
     summary["sampling"] = sampling
-    _write_csv(table, out["csv"], index=False)
-    if figure is not None:
-        _save(figure, out["output"])
+    with _writing(args) as outputs:
+        _write_csv(outputs, table, out["csv"], index=False)
+        if figure is not None:
+            _save(outputs, figure, out["output"])
     if not summary["attitude_nis"]["fits"]:
         print(f"imulib: {summary['attitude_nis']['verdict']}", file=sys.stderr)
     if args.json:
@@ -646,7 +729,7 @@ def _cmd_track(args):
 _STATE_UNITS = {"": "m", "v": "m/s", "a": "m/s²"}
 
 
-def _plot_kalman(t, table, names, path, title):
+def _plot_kalman(outputs, t, table, names, path, title):
     fig, axes = _pyplot().subplots(
         len(names), 1, figsize=(7, 1.6 * len(names) + 0.6), sharex=True, squeeze=False
     )
@@ -656,9 +739,9 @@ def _plot_kalman(t, table, names, path, title):
         s = table[f"std_{name}"]
         ax.fill_between(t, table[name] - s, table[name] + s, alpha=0.3)
         ax.set_ylabel(f"{name} [{_STATE_UNITS.get(name[:-1] if len(name) > 1 else '', 'm')}]")
-    axes[0].set_title(title)
+    axes[0].set_title(_title(title))
     axes[-1].set_xlabel("time [s]")
-    _save(fig, path)
+    _save(outputs, fig, path)
 
 
 def _check_orientations(means: dict, files: dict, g: float) -> float:
@@ -697,7 +780,9 @@ def _cmd_calibrate(args):
 
     if len(args.files) != 6:
         order = " ".join(calibration.SIX_POSITIONS)
-        raise CliError(f"calibrate needs six files, in the order {order} (axis up)")
+        raise UsageError(
+            f"calibrate needs six files, in the order {order} (axis up); got {len(args.files)}"
+        )
     out = _check_outputs(args, args.files, csv=(args.csv, (".csv",)))
     measured, samplings, files = {}, {}, {}
     for position, file in zip(calibration.SIX_POSITIONS, args.files, strict=True):
@@ -719,7 +804,8 @@ def _cmd_calibrate(args):
         ))  # fmt: skip
     frame = result.to_frame()
     if out["csv"]:
-        _write_csv(frame, out["csv"])
+        with _writing(args) as outputs:
+            _write_csv(outputs, frame, out["csv"])
     if args.json:
         _print_json({"parameters": frame.reset_index().to_dict(orient="records"),
                      "residual_rms": residual, "condition_number": cond,
@@ -751,7 +837,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     _add_input_options(p)
     p.add_argument("--column", required=True, help="column to analyse, e.g. az_mps2")
-    p.add_argument("--taus", default="octave", help="octave, decade, all or a list 0.1,1,10 (s)")
+    p.add_argument(
+        "--taus",
+        type=_parse_taus,
+        default="octave",
+        help="octave, decade, all or a list 0.1,1,10 (s)",
+    )
     p.add_argument("--unit", help="unit of the column (default from its name: m/s^2, rad/s)")
     p.add_argument("-o", "--output", help="figure of the Allan deviation (.png, .pdf, .svg)")
     p.add_argument("--csv", help="CSV of tau_s, adev, lo, hi, n")
@@ -816,10 +907,28 @@ def _version() -> str:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``imulib`` command; returns the exit status."""
+    """Entry point of the ``imulib`` command; returns the exit status.
+
+    2 for a usage error, 1 for bad input or a file that cannot be written, 130 / 143 after
+    SIGINT / SIGTERM (no traceback; no temporary or partial output is left).
+    """
+    with exit_on_signals():
+        try:
+            return _run(argv)
+        except (Interrupted, KeyboardInterrupt) as e:
+            status = e.status if isinstance(e, Interrupted) else 130
+            name = e.args[0] if isinstance(e, Interrupted) else "SIGINT"
+            print(f"imulib: interrupted by {name}; no output written", file=sys.stderr)
+            return status
+
+
+def _run(argv) -> int:
     args = _parser().parse_args(argv)
     try:
         args.func(args)
+    except UsageError as e:
+        print(f"imulib: error: {e}", file=sys.stderr)
+        return 2
     except LogFormatError as e:
         print(f"imulib: error: {e}", file=sys.stderr)
         return 1

@@ -50,6 +50,8 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .files import write_atomic
+
 __all__ = [
     "STYLE",
     "use_style",
@@ -227,9 +229,7 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
         keep = rms <= RMS_TOLERANCE and not os.environ.get("IMULIB_FIGURE_REWRITE")
         status = "identical" if old == png else "kept" if keep else "written"
     if status in ("new", "written"):
-        partial = target.with_name(f".{target.name}.partial")
-        partial.write_bytes(png)
-        partial.replace(target)  # atomic: an interrupted run leaves the old file or the new
+        write_atomic(target, png)  # an interrupted run leaves the old file or the new
     _log({"file": target.name, "dir": str(out.resolve()), "status": status, "rms": rms})
     return target
 

@@ -27,13 +27,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Sampling", "describe_sampling", "GAP_FACTOR", "JITTER_RTOL"]
+__all__ = [
+    "Sampling",
+    "describe_sampling",
+    "check_nominal_rate_hz",
+    "check_rate_agreement",
+    "GAP_FACTOR",
+    "JITTER_RTOL",
+    "RATE_RANGE_HZ",
+]
 
 #: An interval longer than this many nominal intervals is a gap.
 GAP_FACTOR = 1.5
 
 #: Jitter up to this fraction of the nominal interval still counts as uniform sampling.
 JITTER_RTOL = 0.01
+
+#: The sample rates a record may be given (Hz): one sample per 2.8 hours to 1 MHz. Outside
+#: them a ``--rate`` is a typo or an overflow (1e-320 Hz made "jitter inf ms"), not a sensor.
+RATE_RANGE_HZ = (1e-4, 1e6)
 
 # Clock resolutions tried when none is given: the coarsest that every timestamp is a multiple of.
 _RESOLUTIONS_S = (1e-3, 1e-4, 1e-5, 1e-6)
@@ -198,8 +210,8 @@ def describe_sampling(
     if dt.size and not (dt >= 0).all():
         i = int(np.flatnonzero(dt < 0)[0])
         raise ValueError(f"times decrease at line {int(line[i + 1])}")
-    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
+    if rate_hz is not None:
+        rate_hz = check_nominal_rate_hz(rate_hz)
     if not timestamped and rate_hz is None:
         raise ValueError("a record without timestamps needs rate_hz")
     if n < 2 and rate_hz is None:
@@ -227,12 +239,9 @@ def describe_sampling(
     else:
         nominal, source = measured, "timestamps"
     tol = max(resolution_s, JITTER_RTOL * nominal)
-    if timestamped and rate_hz is not None and n_regular and abs(measured - nominal) > tol:
-        raise ValueError(
-            f"the nominal rate {rate_hz:g} Hz (rate_hz, --rate) contradicts the timestamps: "
-            "their mean interval (gaps "
-            f"excluded) is {measured * 1e3:.6g} ms, i.e. {1 / measured:.6g} Hz; the timestamps "
-            "are the data, so leave rate_hz out (or fix it)"
+    if timestamped and rate_hz is not None:
+        check_rate_agreement(
+            dt, rate_hz, resolution_s, mean_regular_s=measured if n_regular else None
         )
     gap_at = np.flatnonzero(is_gap)
     gaps = [
@@ -290,3 +299,96 @@ def _resolution(t: np.ndarray) -> float:
         if (np.abs(ticks - np.rint(ticks)) <= slack).all():
             return res
     return 0.0
+
+
+def check_nominal_rate_hz(rate_hz) -> float:
+    """A nominal sample rate as a float: finite, positive and within :data:`RATE_RANGE_HZ`.
+
+    Raises
+    ------
+    ValueError
+        For NaN, ±inf, zero, a negative rate or one outside the range (1e-320 Hz, say, whose
+        interval overflows to inf).
+
+    Examples
+    --------
+    >>> check_nominal_rate_hz(100)
+    100.0
+    >>> check_nominal_rate_hz(1e-320)
+    Traceback (most recent call last):
+    ...
+    ValueError: rate 1e-320 Hz is outside 0.0001 Hz ... 1e+06 Hz (...)
+    """
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError):
+        raise ValueError(f"rate must be a number of Hz, got {rate_hz!r}") from None
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate must be a finite positive number of Hz, got {rate_hz!r}")
+    low, high = RATE_RANGE_HZ
+    if not low <= rate <= high:
+        raise ValueError(
+            f"rate {rate!r} Hz is outside {low:g} Hz ... {high:g} Hz (one sample per 2.8 hours "
+            "to 1 MHz)"
+        )
+    return rate
+
+
+def check_rate_agreement(dt_s, rate_hz: float, resolution_s: float = 0.0, *, mean_regular_s=None):
+    """Refuse a given nominal rate that the timestamps contradict.
+
+    Two tests, each with the tolerance ``max(resolution_s, JITTER_RTOL / rate_hz)`` (the
+    clock's rounding, or 1 % of the interval):
+
+    * the **median** interval must be within it of ``1 / rate_hz``. The median, because a rate
+      far from the timestamps makes every interval look like a gap (or none), and then the
+      mean over the non-gap intervals has nothing left to compare: a 100 Hz log given
+      ``--rate 1000`` counted 999 gaps and passed. A median within the tolerance means that at
+      least half the intervals are regular at the given rate;
+    * the **mean** of the non-gap intervals (``mean_regular_s``, when there are any) must be
+      within it too (a rate slightly off, whose median still rounds to the same clock tick).
+
+    Parameters
+    ----------
+    dt_s : array_like
+        The intervals of the timestamps, s.
+    rate_hz : float
+        The rate given (``rate_hz=``, ``--rate``), Hz.
+    resolution_s : float
+        The clock's resolution, s (0 if unknown).
+    mean_regular_s : float, optional
+        Mean of the intervals that are not gaps at the given rate, s.
+
+    Raises
+    ------
+    ValueError
+        When either test fails, with both numbers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dt = np.full(999, 0.01)  # 100 Hz
+    >>> check_rate_agreement(dt, 100.0, 1e-3)
+    >>> check_rate_agreement(dt, 1000.0, 1e-3)
+    Traceback (most recent call last):
+    ...
+    ValueError: the nominal rate 1000 Hz ... median interval is 10 ms, i.e. 100 Hz (999 of 999 ...
+    """
+    dt = np.asarray(dt_s, dtype=np.float64)
+    if dt.size == 0:
+        return
+    nominal = 1.0 / rate_hz
+    tol = max(resolution_s, JITTER_RTOL * nominal)
+    median = float(np.median(dt[:: dt.size // 100_000 + 1]))  # (a spread sample, no copy)
+    for what, value in (("median interval", median), ("mean interval (gaps excluded)",
+                                                        mean_regular_s)):  # fmt: skip
+        if value is None or abs(value - nominal) <= tol:
+            continue
+        gaps = int(np.count_nonzero(dt > GAP_FACTOR * max(nominal, resolution_s)))
+        shown = f"{1 / value:.6g} Hz" if value > 0 else "faster than the clock"
+        raise ValueError(
+            f"the nominal rate {rate_hz:g} Hz (rate_hz, --rate) contradicts the timestamps: "
+            f"their {what} is {value * 1e3:.6g} ms, i.e. {shown} ({gaps} of {dt.size} "
+            f"intervals would be gaps at {rate_hz:g} Hz); the timestamps are the data, so "
+            "leave rate_hz out (or fix it)"
+        )

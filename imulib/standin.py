@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import io
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +47,7 @@ from .error_model import (
     simulate_accel,
     simulate_gyro,
 )
+from .files import write_atomic  # (also imulib.tooling.datacards's)
 from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -75,13 +75,6 @@ def _savetxt(table: np.ndarray, **options) -> bytes:
     buf = io.BytesIO()
     np.savetxt(buf, table, **options)
     return buf.getvalue()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    # An interrupted `make data` must not leave a half-written file with the right name.
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
 
 
 # --- trajectories ----------------------------------------------------------------------------

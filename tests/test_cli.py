@@ -140,7 +140,7 @@ def test_calibrate_six_positions(tmp_path):
         s = params[f"S_{axis}"]
         assert abs(s["estimate"] - model.scale_factor[i]) < 5 * s["std_error"] + 1e-4
     wrong = imulib("calibrate", *files[:5], "--format", "pololu", "--rate", 50)
-    assert wrong.returncode == 1 and "six files" in wrong.stderr
+    assert wrong.returncode == 2 and "six files" in wrong.stderr  # a usage error (issue 25)
 
 
 # --- issue 14: time is data, files are safe, plausibility ------------------------------------
@@ -250,8 +250,10 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "_write_table", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)])
+    # issue 25: an interrupt is one line and the conventional status 128 + SIGINT, no traceback
+    assert (
+        cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)]) == 130
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.log"]
 
 
@@ -310,7 +312,7 @@ def test_allan_warns_on_too_few_samples(tmp_path):
 
 def test_kalman_warns_when_p0_is_too_large_for_float64(tmp_path):
     csv = tmp_path / "k.csv"
-    csv.write_text("t_s,ax_mps2\n" + "".join(f"{i / 10},{1.0}\n" for i in range(50)))
+    csv.write_text("t_s,ax_mps2\n" + "".join(f"{i / 10},{1.0 + i % 3 / 100}\n" for i in range(50)))
     # Issue 14 defect 9: P0 or q = 1e300 gave a silent result. float64 has ~16 digits, so
     # anything over 1e12 × r is flagged (with the ratio).
     out = imulib("kalman", csv, "--column", "ax_mps2", "--p0", 1e300, "--json", check=True)
