@@ -246,7 +246,7 @@ def _read_input(path, args, progress_label=None) -> pd.DataFrame:
     path = _input_file(path)
     fmt = args.format or ("csv" if path.suffix.lower() == ".csv" else None)
     if fmt is None:
-        raise UsageError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
+        raise CliError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
     columns = _format_options(args, fmt)
     if fmt == "csv":
         df = pd.read_csv(path)
@@ -269,7 +269,7 @@ def _read_input(path, args, progress_label=None) -> pd.DataFrame:
         return df
     if fmt == "robot-mat":
         if not args.sensor:
-            raise UsageError(
+            raise CliError(
                 f"{path}: robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
             )
         return read_log(path, fmt, sensor=args.sensor, rate_hz=args.rate, strict=not args.lenient)
