@@ -16,21 +16,31 @@
 #
 # Every target that runs Python first makes sure .venv matches requirements/lock.txt.
 
-PYTHON   ?= python3.11
-VENV     := .venv
-PY       := $(VENV)/bin/python
-KERNEL   := imulib
-STAMP    := $(VENV)/.installed
-NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
-# Chapters executed at once by `make figures` (they are independent); the machine has 2 cores.
-JOBS     ?= 2
+# Whatever a user types is data. Make expands $(...) in a variable given on the command line
+# (when a recipe uses it, and when it exports it to any recipe), so each one is redefined first
+# as its literal text and exported as that; a recipe reads a user's variable only from the
+# environment, quoted ("$$LOG"), never as text pasted into the shell command; the Makefile's own
+# variables cannot be overridden (override). tests/test_make.py runs every variable below with
+# hostile values.
+$(foreach v,$(.VARIABLES),$(if $(filter command line,$(origin $(v))),$(eval override $(v) := $$(value $(v)))$(eval export $(v))))
 
-export PYTHONHASHSEED := 0
-export PYDEVD_DISABLE_FILE_VALIDATION := 1
-export JUPYTER_PLATFORM_DIRS := 1
+# The user's variables (read by recipes as "$$NAME"):
+export PYTHON ?= python3.11
+# Chapters executed at once by `make figures` (they are independent); the machine has 2 cores.
+export JOBS ?= 2
+export REWRITE
+override VENV     := .venv
+override PY       := $(VENV)/bin/python
+override KERNEL   := imulib
+override STAMP    := $(VENV)/.installed
+override NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
+
+override export PYTHONHASHSEED := 0
+override export PYDEVD_DISABLE_FILE_VALIDATION := 1
+override export JUPYTER_PLATFORM_DIRS := 1
 # Papermill, nbval and the tests find the kernel of *this* checkout's venv first, before any
 # "imulib" kernel registered for the user (by `make lab` in another checkout, say).
-export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
+override export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
 
 .PHONY: all env figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout chapter bench
 
@@ -40,7 +50,7 @@ env: $(STAMP)
 
 # The venv is reused while the lock files are unchanged; pip checks every hash.
 $(STAMP): requirements/lock.txt requirements/build.txt pyproject.toml
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	test -x $(PY) || "$$PYTHON" -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check --require-hashes -r requirements/build.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --require-hashes --no-build-isolation -r requirements/lock.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
@@ -50,14 +60,14 @@ $(STAMP): requirements/lock.txt requirements/build.txt pyproject.toml
 
 # JupyterLab's settings for the project (jupyter/overrides.json: no news prompt, no update
 # check, no widget state saved into the chapters) go into the venv, where its Lab reads them.
-LAB_SETUP = mkdir -p $(VENV)/share/jupyter/lab/settings && \
+override LAB_SETUP = mkdir -p $(VENV)/share/jupyter/lab/settings && \
 	cp jupyter/overrides.json $(VENV)/share/jupyter/lab/settings/overrides.json
 
 data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
 
 figures: $(STAMP) data
-	$(if $(REWRITE),IMULIB_FIGURE_REWRITE=1) $(PY) -m imulib.tooling.notebooks run --jobs $(JOBS) $(NOTEBOOKS)
+	IMULIB_FIGURE_REWRITE="$${REWRITE:-$$IMULIB_FIGURE_REWRITE}" $(PY) -m imulib.tooling.notebooks run "--jobs=$$JOBS" $(NOTEBOOKS)
 	@$(PY) -m imulib.tooling.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
 
 manifest: $(STAMP)
@@ -68,7 +78,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check imulib tests notebooks benchmarks
 	$(VENV)/bin/ruff format --check imulib tests benchmarks
 
-NBVAL := --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL)
+override NBVAL := --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL)
 
 # The unit tests alone (the figure regression then executes the chapters itself).
 unit: $(STAMP) data
@@ -99,8 +109,8 @@ bench: $(STAMP)
 
 # MathJax for the site, from the npm registry at a pinned version; imulib.tooling.publish checks the
 # tarball against its sha512 integrity hash before copying the one file it needs.
-MATHJAX_VERSION := 3.2.2
-MATHJAX := build/vendor/mathjax-$(MATHJAX_VERSION).tgz
+override MATHJAX_VERSION := 3.2.2
+override MATHJAX := build/vendor/mathjax-$(MATHJAX_VERSION).tgz
 $(MATHJAX):
 	mkdir -p $(@D)
 	cd $(@D) && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null
@@ -116,13 +126,13 @@ handout: $(STAMP)
 
 # Run one chapter on your own log, into $(OUT) (the compendium's figures are not touched):
 #   make chapter NB=05 LOG=path/to/my.log FORMAT=pololu OPTIONS="{'rate_hz': 10}"
-OUT     ?= out
-OPTIONS ?= {}
+# (imulib.tooling.chapter checks every value, as data, and names each bad one.)
+export OUT ?= out
+export OPTIONS ?= {}
+export NB LOG FORMAT
 chapter: $(STAMP)
-	@test -n "$(NB)" || { echo "usage: make chapter NB=01 LOG=my.log FORMAT=pololu [OPTIONS=\"{'rate_hz': 10}\"] [OUT=out]"; exit 2; }
-	$(PY) -m imulib.tooling.notebooks run $(wildcard notebooks/$(NB)-*.ipynb) --output-dir $(OUT) \
-	    $(if $(LOG),-p log_path "$(abspath $(LOG))" -p log_format "$(FORMAT)" -p log_options "$(OPTIONS)") \
-	    -p figures_dir "$(abspath $(OUT))/figures"
+	$(PY) -m imulib.tooling.chapter "--nb=$$NB" "--log=$$LOG" "--format=$$FORMAT" \
+	    "--options=$$OPTIONS" "--out=$$OUT"
 
 # The kernel is in the venv already (for papermill and nbval); registering it for the user too
 # lets any JupyterLab on this machine run the chapters with the project's environment.
