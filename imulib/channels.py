@@ -39,7 +39,7 @@ def _runs(mask: np.ndarray) -> tuple[int, int]:
     """Longest run of True in ``mask``: (length, start index); (0, -1) if none."""
     if not mask.any():
         return 0, -1
-    edges = np.diff(np.r_[0, mask.view(np.int8), 0])
+    edges = np.diff(mask.view(np.int8), prepend=np.int8(0), append=np.int8(0))  # 1 B a sample
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     k = int(np.argmax(stops - starts))
     return int(stops[k] - starts[k]), int(starts[k])
@@ -99,15 +99,13 @@ def channel_problems(df, columns=None, *, rate_hz=None, line=None) -> list[str]:
     sensors = attrs.get("sensors") or {}
     problems = []
     for name in names:
-        x = np.asarray(df[name], dtype=np.float64)
-        finite = x[np.isfinite(x)]
-        if finite.size == 0:
+        x = np.asarray(df[name], dtype=np.float64)  # (no copy of a float64 column)
+        if x.size == 0 or np.isnan(x).all():
             continue
-        lo, hi = float(finite.min()), float(finite.max())
+        lo, hi = float(np.nanmin(x)), float(np.nanmax(x))
         if lo == hi:
-            problems.append(
-                f"{name} dead: all {finite.size} samples are {lo:g} (standard deviation 0)"
-            )
+            n = int(np.count_nonzero(~np.isnan(x)))
+            problems.append(f"{name} dead: all {n} samples are {lo:g} (standard deviation 0)")
             continue
         rails = _rails_si(name, sensors)
         if rails is not None:
@@ -116,7 +114,7 @@ def channel_problems(df, columns=None, *, rate_hz=None, line=None) -> list[str]:
             what = f"at the sensor's full scale (the int16 rails, {low:.4g} and {high:.4g})"
             shortest = 1
         else:
-            if np.unique(finite).size < FLAT_MIN_LEVELS:
+            if np.unique(x[:: x.size // 100_000 + 1]).size < FLAT_MIN_LEVELS:  # (a sample)
                 continue
             at = (x == lo) | (x == hi)
             what = f"flat at the column's extreme ({lo:g} or {hi:g}: a clipped signal?)"

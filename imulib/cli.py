@@ -918,7 +918,7 @@ def main(argv=None) -> int:
         except (Interrupted, KeyboardInterrupt) as e:
             status = e.status if isinstance(e, Interrupted) else 130
             name = e.args[0] if isinstance(e, Interrupted) else "SIGINT"
-            print(f"imulib: interrupted by {name}; no output written", file=sys.stderr)
+            print(f"imulib: interrupted by {name} (no partial output is left)", file=sys.stderr)
             return status
 
 

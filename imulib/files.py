@@ -57,7 +57,7 @@ def exit_on_signals():
     SIGTERM's default action kills the process at once, with no ``finally`` run, so a
     temporary file would stay behind; raised as an exception instead, every cleanup runs.
     The first signal also ignores any further one, so that cleanup is not cut short. The
-    previous handlers are restored on exit.
+    previous handlers are restored on exit; a signal ignored on entry stays ignored.
     """
     caught = (signal.SIGINT, signal.SIGTERM)
     if threading.current_thread() is not threading.main_thread():  # only it may set handlers
@@ -69,6 +69,8 @@ def exit_on_signals():
             signal.signal(s, signal.SIG_IGN)
         raise Interrupted(signum)
 
+    # A signal ignored on entry (SIGINT of a job started with & by a script) stays ignored.
+    caught = [s for s in caught if signal.getsignal(s) is not signal.SIG_IGN]
     previous = {s: signal.signal(s, handler) for s in caught}
     try:
         yield

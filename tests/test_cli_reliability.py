@@ -146,6 +146,22 @@ def test_outputs_commit_all_or_nothing_and_refuse_an_existing_target(tmp_path):
     assert (tmp_path / "b.csv").read_text() == "new"
 
 
+def test_without_hard_links_the_fallback_is_as_safe(tmp_path, monkeypatch):
+    # FAT and some network mounts refuse os.link (EPERM): the name is then claimed with
+    # O_CREAT | O_EXCL, which fails just as atomically when the target exists.
+    def no_links(src, dst):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "link", no_links)
+    with Outputs() as out:
+        out.path(tmp_path / "a.csv").write_text("new")
+    assert (tmp_path / "a.csv").read_text() == "new"
+    with pytest.raises(OutputExists), Outputs() as out:
+        out.path(tmp_path / "a.csv").write_text("newer")
+    assert (tmp_path / "a.csv").read_text() == "new"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.csv"]
+
+
 # --- class 8: signals ---------------------------------------------------------------------------
 
 
@@ -158,8 +174,8 @@ def test_a_signal_while_writing_leaves_nothing_and_says_one_line(tmp_path, big_l
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == status, err
-    assert err.splitlines() == [f"imulib: interrupted by {signal.Signals(signum).name}; "
-                                "no output written"], err  # fmt: skip
+    name = signal.Signals(signum).name
+    assert err.splitlines() == [f"imulib: interrupted by {name} (no partial output is left)"]
     assert list(tmp_path.iterdir()) == []
 
 
