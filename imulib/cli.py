@@ -4,7 +4,9 @@ Every sub-command reads any log format of :func:`imulib.read_log` (``--format po
 or a CSV file with a header row (``--format csv``, the default for ``*.csv``), and writes
 its result as files (PNG, CSV) and, with ``--json``, one JSON object on standard output for
 scripts. Errors go to standard error with a non-zero exit status: 1 for bad input (the
-message names the file, line and field of a corrupt log), 2 for a usage error.
+message names the file, line and field of a corrupt log), 2 for a usage error (also an option
+the chosen format would ignore), 130 / 143 after SIGINT / SIGTERM. Outputs are written by
+:mod:`imulib.files`: all of a command's or none, never over a file that exists.
 
 Examples::
 
@@ -13,7 +15,7 @@ Examples::
     imulib kalman my.csv --column ax_mps2 --column ay_mps2 --rate 10 --model wiener -o k.png
     imulib calibrate xp.log xm.log yp.log ym.log zp.log zm.log --format pololu --rate 10
 
-(About 780 lines, over the project's ~500: one sub-command is a screenful next to the
+(About 950 lines, over the project's ~500: one sub-command is a screenful next to the
 others, sharing the input, output and reporting helpers at the top; a package would scatter
 them.)
 """

@@ -103,6 +103,17 @@ def test_make_chapter_takes_every_value_as_data(tmp_path):
         assert "Traceback" not in proc.stderr
 
 
+def test_values_from_the_environment_are_data_too(tmp_path):
+    marker = tmp_path / "pwned"
+    value = " ".join(hostile_values(marker))
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    env.update(NB=value, LOG=value, FORMAT=value, OPTIONS=value, OUT=value, JOBS=value)
+    proc = subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), "chapter"],
+                          capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
+    assert proc.returncode == 2 and not marker.exists()
+    assert f"LOG={value!r}" in proc.stderr and f"NB={value!r}" in proc.stderr
+
+
 def test_make_figures_takes_jobs_and_rewrite_as_data(tmp_path):
     marker = tmp_path / "pwned"
     value = f"2`touch {marker}`$(touch {marker})"
