@@ -120,6 +120,11 @@ def _writing(args):
             yield outputs
     except OutputExists as e:
         raise CliError(f"{e.filename}: {e.strerror}") from None
+    except OSError as e:  # the move itself failed (a directory made there meanwhile, say)
+        target = e.filename2 or e.filename
+        if target is None:
+            raise
+        raise CliError(f"{target}: could not be moved into place ({e.strerror or e})") from None
 
 
 def _write(outputs: Outputs, path: Path, write) -> None:
