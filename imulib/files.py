@@ -103,7 +103,11 @@ def _move_no_replace(tmp: Path, target: Path) -> None:
             os.close(os.open(target, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
         except FileExistsError:
             raise _exists(target) from None
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except BaseException:
+            os.unlink(target)  # our own empty claim, not a file of anyone else's
+            raise
         return
     os.unlink(tmp)
 
