@@ -211,20 +211,25 @@ def test_saturation_and_dead_channels_are_found(tmp_path):
 
 
 def test_a_csv_flat_top_is_saturation_but_two_level_noise_is_not():
-    # Without the sensor's full scale (a CSV), a run of >= 1 s at the column's extreme in a
-    # channel of >= 8 distinct values. Noise quantised to two levels (a still gyro at 1 LSB) has
-    # runs of 10 equal samples at its maximum by chance (about 2 per 1000 positions), and is not
-    # reported.
+    # Without the sensor's full scale (a CSV): a run of >= 1 s (and >= 10 samples) at the
+    # column's extreme, in a channel of >= 8 distinct values. At 10 Hz, noise quantised to two
+    # levels (a still gyro at 1 LSB) holds its maximum for 10 samples by chance about once in
+    # 1000 positions; here for 16 (seed 4), and it is not reported.
+    from imulib.channels import _runs
+
     rng = np.random.default_rng(4)
     x = rng.normal(0, 1, size=2000)
-    x[500:700] = x.max() + 1
     two_level = rng.integers(0, 2, size=2000).astype(float)
-    df = pd.DataFrame({"t_s": np.arange(2000) / 100, "gz_rads": x, "gx_rads": two_level})
-    (problem,) = channel_problems(df, rate_hz=100)
-    assert (
-        problem.startswith("gz_rads saturated")
-        and "longest run 200 samples from line 502" in problem
-    )
+    assert _runs(two_level == 1)[0] == 16
+    x[500:700] = x.max() + 1
+    df = pd.DataFrame({"t_s": np.arange(2000) / 10, "gz_rads": x, "gx_rads": two_level})
+    (problem,) = channel_problems(df, rate_hz=10)
+    # 201: the flat top's 200 and the one sample at the column's minimum
+    assert problem.startswith("gz_rads saturated: 201 of 2000 samples flat at the column's")
+    assert problem.endswith("longest run 200 samples from line 502")
+    short = rng.normal(0, 1, size=2000)
+    short[500:509] = short.max() + 1  # 9 samples, under 1 s: not reported
+    assert channel_problems(df.assign(gz_rads=short), rate_hz=10) == []
 
 
 # --- class 11: usage errors exit 2; outputs all or nothing; the Parquet writer checked first ------
