@@ -117,7 +117,8 @@ def test_values_from_the_environment_are_data_too(tmp_path):
 def test_make_figures_takes_jobs_and_rewrite_as_data(tmp_path):
     marker = tmp_path / "pwned"
     value = f"2`touch {marker}`$(touch {marker})"
-    proc = make("figures", f"JOBS={value}", f"REWRITE=$(shell touch {marker})")
+    # (-o data: the data are not verified again; the runner is what gets JOBS)
+    proc = make("-o", "data", "figures", f"JOBS={value}", f"REWRITE=$(shell touch {marker})")
     assert proc.returncode == 2 and not marker.exists()
     assert f"invalid int value: {value!r}" in proc.stderr  # the runner's argparse got it whole
 
