@@ -28,6 +28,7 @@ from __future__ import annotations
 import codecs
 import csv
 import io
+import itertools
 import os
 import re
 from dataclasses import dataclass
@@ -35,7 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .sampling import GAP_FACTOR, describe_sampling
+from .errors import LogFormatError, quote
+from .inputs import binary_kind, line_chunks, open_input
+from .sampling import GAP_FACTOR, JUMP_FACTOR, describe_sampling
 from .sensors import INT16_MAX, INT16_MIN, sensor
 from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
 
@@ -46,27 +49,6 @@ MILLIS_WRAP_MS = 2**32
 
 #: Arduino ``micros()`` is an unsigned 32-bit counter too: it wraps after 2³² µs ≈ 71.6 min.
 MICROS_WRAP_US = 2**32
-
-
-class LogFormatError(ValueError):
-    """A log line that does not match its format.
-
-    Attributes
-    ----------
-    path : str
-        The file.
-    line : int
-        1-based line number.
-    field : str
-        The field that is wrong (a column name, a label such as ``"M:"``, or ``"line"``
-        for the line as a whole).
-    reason : str
-        What is wrong with it.
-    """
-
-    def __init__(self, path, line: int, field: str, reason: str):
-        self.path, self.line, self.field, self.reason = str(path), int(line), str(field), reason
-        super().__init__(f"{self.path}, line {self.line}, field {self.field!r}: {reason}")
 
 
 # --- format descriptions ---------------------------------------------------------------------
@@ -208,7 +190,7 @@ _NON_FINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infin
 
 
 def _parse_line(fields, tokens):
-    """Parse one line's tokens; return values or raise (field, reason)."""
+    """Parse one line's tokens; return values (in the file's units) or raise (field, reason)."""
     values = []
     n_expected = len(fields)
     for i, f in enumerate(fields):
@@ -217,27 +199,34 @@ def _parse_line(fields, tokens):
         tok = tokens[i].strip()
         if f.kind == "label":
             if tok != f.name:
-                raise _Bad(f.name, f"expected label {f.name!r}, found {tok!r}")
+                raise _Bad(f.name, f"expected label {f.name!r}, found {quote(tok)}")
             continue
         if f.kind == "skip":
             continue
         if f.kind == "int16":
             if not _INT_RE.match(tok):
-                raise _Bad(f.name, f"not an integer (ASCII digits): {tok!r}")
+                raise _Bad(f.name, f"not an integer (ASCII digits): {quote(tok)}")
             v = int(tok)
             if not INT16_MIN <= v <= INT16_MAX:
                 raise _Bad(f.name, f"value {v} outside the int16 range of a sensor register")
         else:
             if not _FLOAT_RE.match(tok):
                 what = "a finite number" if tok.lower() in _NON_FINITE else "a number"
-                raise _Bad(f.name, f"not {what} (ASCII digits): {tok!r}")
+                raise _Bad(f.name, f"not {what} (ASCII digits): {quote(tok)}")
             v = float(tok)
-            if not np.isfinite(v):
-                raise _Bad(f.name, f"not a finite number: {tok!r}")
+            if not np.isfinite(v * f.to_si):
+                raise _Bad(f.name, _overflow(tok, f))
         values.append(v)
     if len(tokens) > n_expected:
         raise _Bad("line", f"expected {n_expected} fields, got {len(tokens)}")
     return values
+
+
+def _overflow(tok, f):
+    if np.isfinite(float(tok)):
+        return (f"value {quote(tok)} overflows float64 when converted to SI "
+                f"(x {f.to_si:g}): not a physical value")  # fmt: skip
+    return f"value {quote(tok)} overflows float64 (larger than 1.8e308): not a finite number"
 
 
 class _Bad(Exception):
@@ -257,42 +246,92 @@ _SLOW_LINES = 1000
 _CUT_REFERENCE_LINES = 200
 
 
-class _Scan:
-    """The values of every good line, kept column by column in compact per-chunk arrays."""
+class _Store:
+    """Output columns preallocated for every line of the file, filled chunk by chunk.
 
-    def __init__(self, path, fmt, fields, delimiter, comment, skip_rows, strict, progress):
+    The capacity is the file's line count (a first pass counts them), so the arrays never
+    grow; standard input, whose length is unknown, grows them by half when full. ``finish``
+    shrinks them to the rows filled (in place).
+    """
+
+    def __init__(self, dtypes, capacity):
+        self.arrays = [np.empty(capacity, dt) for dt in dtypes]
+        self.n = 0
+
+    def take(self, k):
+        """The slice of the next k rows (grown if needed); the caller fills every array."""
+        need = self.n + k
+        if need > self.arrays[0].size:
+            for a in self.arrays:
+                a.resize(max(need, a.size + a.size // 2 + 1024), refcheck=False)
+        rows, self.n = slice(self.n, need), need
+        return rows
+
+    def finish(self):
+        for a in self.arrays:
+            a.resize(self.n, refcheck=False)
+        return self.arrays
+
+
+def _count_lines(fh):
+    """Upper bound of the number of lines of a seekable file (a pass of 1 MB reads)."""
+    newlines = returns = 0
+    while block := fh.read(1 << 20):
+        newlines += block.count(b"\n")
+        returns += block.count(b"\r")
+    fh.seek(0)
+    return (newlines or returns) + 1
+
+
+class _Scan:
+    """The values of every good line, in SI, written into preallocated output columns.
+
+    ``scales[j]`` is the factor from value field j's file value to SI (None: kept as read, the
+    time column). ``slots``: also keep every line's sample slot (for formats without time).
+    """
+
+    def __init__(self, path, fmt, fields, delimiter, comment, skip_rows, strict, progress,
+                 scales, slots):  # fmt: skip
         self.path, self.fmt, self.fields = path, fmt, fields
         self.delimiter, self.comment, self.skip_rows = delimiter, comment, skip_rows
+        self.comment_bytes = comment.encode("utf-8") if comment else None
         self.strict, self.progress = strict, progress
         self.value_fields = [f for f in fields if f.kind not in ("label", "skip")]
-        self.columns = [[] for _ in self.value_fields]
-        self.lines, self.slots, self.bad = [], [], []
+        self.scales, self.keep_slots = scales, slots
+        self.bad = []
         self.slot = 0  # every non-blank, non-comment data line is one sample slot
 
-    def run(self):
-        size = max(os.path.getsize(self.path), 1)
+    def run(self, chunks, capacity, tell=None, size=None):
+        index = np.int32 if capacity < 2**31 else np.int64  # line numbers: memory
+        dtypes = [np.float64] * len(self.value_fields) + [index]
+        self.store = _Store(dtypes + [np.float64] * self.keep_slots, capacity)
         number = 0  # lines consumed so far
         recent = []  # the last lines before the current chunk (for the cut check)
-        with open(self.path, "rb") as fh:
-            while chunk := fh.readlines(CHUNK_BYTES):
-                if number == 0 and chunk[0].startswith(codecs.BOM_UTF8):
-                    chunk[0] = chunk[0][len(codecs.BOM_UTF8) :]  # an encoding mark, not data
-                first = number + 1
-                number += len(chunk)
-                if first <= self.skip_rows:
-                    drop = min(self.skip_rows - first + 1, len(chunk))
-                    chunk, first = chunk[drop:], first + drop
-                last_line = None
-                if chunk and not chunk[-1].endswith(b"\n"):
-                    last_line = chunk.pop()
-                if chunk:
-                    self._parse(chunk, first)
-                if last_line is not None:
-                    self._last_line(last_line, first + len(chunk), recent + chunk)
-                recent = (recent + chunk)[-_CUT_REFERENCE_LINES:]
-                if self.progress is not None:
-                    self.progress(fh.tell() / size)
+        for chunk in chunks:
+            if number == 0 and chunk[0].startswith(codecs.BOM_UTF8):
+                chunk[0] = chunk[0][len(codecs.BOM_UTF8) :]  # an encoding mark, not data
+            first = number + 1
+            number += len(chunk)
+            if first <= self.skip_rows:
+                drop = min(self.skip_rows - first + 1, len(chunk))
+                chunk, first = chunk[drop:], first + drop
+            last_line = None
+            if chunk and not chunk[-1].endswith(b"\n"):
+                last_line = chunk.pop()
+            if chunk:
+                self._parse(chunk, first)
+            if last_line is not None:
+                self._last_line(last_line, first + len(chunk), recent + chunk)
+            recent = (recent + chunk)[-_CUT_REFERENCE_LINES:]
+            if self.progress is not None and size:
+                self.progress(min(tell() / size, 1.0))
         return self
+
+    def arrays(self):
+        """(line numbers, slots or None, one SI array per value field)."""
+        arrays = self.store.finish()
+        k = len(self.value_fields)
+        return arrays[k], (arrays[k + 1] if self.keep_slots else None), arrays[:k]
 
     def _parse(self, chunk, first):
         """Fast path if it can; else eighths of the chunk again, the line parser at the end
@@ -311,10 +350,11 @@ class _Scan:
 
         Only a chunk of ASCII lines without a comment character, every line a data line with
         the right fields and values the line parser would accept, takes this path; anything
-        else goes to the line parser, which names the line. Both accept exactly the same text.
+        else goes to the line parser, which names the line. Both accept exactly the same text
+        (tests/test_parsers_agree.py feeds the same lines to both).
         """
         data = b"".join(chunk)
-        if not data.isascii() or (self.comment and self.comment.encode() in data):
+        if not data.isascii() or (self.comment and self.comment_bytes in data):
             return False
         sep = self.delimiter or r"\s+"
         if self.fmt in _TEMPLATES:
@@ -346,16 +386,18 @@ class _Scan:
             elif f.kind == "int16":
                 if col.dtype.kind != "i" or col.min() < INT16_MIN or col.max() > INT16_MAX:
                     return False
-                values.append(col.to_numpy(np.int16))
+                values.append(col.to_numpy())
             else:
                 text = col.str.strip()
                 if not text.str.fullmatch(_FLOAT_RE.pattern).all():
                     return False
-                values.append(np.fromiter(map(float, text), np.float64, len(text)))
+                v = np.fromiter(map(float, text), np.float64, len(text))
+                # 1e999 is inf, 1e308 g is inf in m/s²: the line parser names them.
+                if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
+                    return False
+                values.append(v)
         n = len(chunk)
-        index = np.int32 if self.slot + n < 2**31 and first + n < 2**31 else np.int64  # memory
-        lines, slots = np.arange(first, first + n, dtype=index), np.arange(self.slot, self.slot + n)
-        self._append(values, lines, slots.astype(index))
+        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
         self.slot += n
         return True
 
@@ -376,7 +418,13 @@ class _Scan:
         self._append_rows(rows, lines, slots)
 
     def _split(self, raw):
-        """("skip" | "bad" | "data", tokens) of one raw line, without side effects."""
+        """("skip" | "bad" | "data", tokens) of one raw line, without side effects.
+
+        A comment line is not data whatever its bytes (a Latin-1 "°" in a comment is fine);
+        a data line must be UTF-8.
+        """
+        if self.comment_bytes and raw.strip().startswith(self.comment_bytes):
+            return "skip", None
         try:
             line = raw.decode("utf-8")
         except UnicodeDecodeError:
@@ -421,9 +469,9 @@ class _Scan:
         if lengths and len(cut) < min(lengths):
             self._bad(
                 number, self.fields[-1].name,
-                f"{prefix}: its last field is {cut!r}, {len(cut)} character(s), but at least "
-                f"{min(lengths)} in each of the {len(lengths)} data lines before it: the line "
-                "looks cut short",
+                f"{prefix}: its last field is {quote(cut)}, {len(cut)} character(s), but at "
+                f"least {min(lengths)} in each of the {len(lengths)} data lines before it: the "
+                "line looks cut short",
             )  # fmt: skip
             return
         self._append_rows([row], [number], [slot])
@@ -432,33 +480,25 @@ class _Scan:
         if not rows:
             return
         arr = np.array(rows, dtype=np.float64)
-        values = [
-            arr[:, j].astype(np.int16) if f.kind == "int16" else arr[:, j]
-            for j, f in enumerate(self.value_fields)
-        ]
-        self._append(values, np.array(lines), np.array(slots))
+        self._append(list(arr.T), np.array(lines), np.array(slots))
 
     def _append(self, values, lines, slots):
-        for store, v in zip(self.columns, values, strict=True):
-            store.append(v)
-        self.lines.append(lines)
-        self.slots.append(slots)
+        """Write one block of rows into the output columns, converted to SI."""
+        rows = self.store.take(len(lines))
+        out = self.store.arrays
+        for j, (v, scale) in enumerate(zip(values, self.scales, strict=True)):
+            out[j][rows] = v
+            if scale is not None and scale != 1.0:
+                out[j][rows] *= scale
+        k = len(values)
+        out[k][rows] = lines
+        if self.keep_slots:
+            out[k + 1][rows] = slots
 
     def _bad(self, number, field, reason):
         self.bad.append((number, field, reason))
         if self.strict:
             raise LogFormatError(self.path, number, field, reason)
-
-    def arrays(self):
-        """(line numbers, slots, one array per value field)."""
-
-        def cat(parts, dtype):
-            out = np.concatenate(parts) if parts else np.zeros(0, dtype)
-            parts.clear()  # the chunks are not needed twice
-            return out
-
-        columns = [cat(c, np.float64) for c in self.columns]
-        return cat(self.lines, np.int64), cat(self.slots, np.int64), columns
 
 
 def read_log(
@@ -582,14 +622,25 @@ def read_log(
         raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
     sensors = _sensor_options(sensor_options)
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"log file not found: {path}")
-    if os.path.isdir(path):
-        raise IsADirectoryError(f"{path}: is a directory, not a log file")
-    if format == "pololu-ahrs" and ahrs_analog is None:
-        ahrs_analog = _first_data_line(path, comment, skip_rows).find("AN:") >= 0
-    fields = _fields_for(format, columns, ahrs_analog)
-    scan = _Scan(path, format, fields, delimiter, comment, skip_rows, strict, progress).run()
+    fh, size = open_input(path)  # a regular file (or stdin for "-"), never a FIFO or device
+    with fh:
+        capacity = _count_lines(fh) if size is not None else 1 << 16
+        chunks = line_chunks(fh, path, CHUNK_BYTES)
+        first = next(chunks, [])
+        if kind := binary_kind(first[0] if first else b""):
+            raise LogFormatError(path, 1, "file", kind)
+        head = [first]
+        if format == "pololu-ahrs" and ahrs_analog is None:
+            while not (line := _first_data_line(head, comment, skip_rows)) and head[-1]:
+                head.append(next(chunks, []))
+            ahrs_analog = line.find("AN:") >= 0
+        fields = _fields_for(format, columns, ahrs_analog)
+        value_fields = [f for f in fields if f.kind not in ("label", "skip")]
+        scales = [_scale(f, format, sensors, ahrs_accel_shift) for f in value_fields]
+        has_time = any(f.kind == "time" for f in fields)
+        scan = _Scan(path, format, fields, delimiter, comment, skip_rows, strict, progress,
+                     scales, slots=not has_time)  # fmt: skip
+        scan.run((c for c in itertools.chain(head, chunks) if c), capacity, fh.tell, size)
     line_numbers, slots, arrays = scan.arrays()
     skipped = [{"line": n, "field": f, "reason": r} for n, f, r in scan.bad]
 
@@ -597,19 +648,12 @@ def read_log(
         raise ValueError(f"{path}: no data lines in format {format!r}")
 
     data, time_field, t_raw = {}, None, None
-    for f in scan.value_fields:
-        col = arrays.pop(0)  # memory: each raw column is freed once converted
+    for f, col in zip(value_fields, arrays, strict=True):
         if f.kind == "time":
             time_field, t_raw = f, col
-        elif f.role is not None:
-            spec, fs = sensors[f.role]
-            if format == "pololu-ahrs" and f.role == "accel":
-                col = col * 2**ahrs_accel_shift
-            si = col.astype(np.float64)
-            si *= spec.sensitivity_si(fs)  # = counts_to_si(col, spec, fs), without a temporary
-            data[f.out] = si
         else:
-            data[f.out] = col * f.to_si if f.to_si != 1.0 else col
+            data[f.out] = col
+    del arrays
 
     if time_field is not None:
         times = _Timestamps(t_raw, time_field.name, line_numbers, rate_hz).check()
@@ -622,9 +666,10 @@ def read_log(
         if times.breaks and strict:
             raise LogFormatError(path, times.breaks[0]["line"], time_field.name,
                                  times.breaks[0]["reason"])  # fmt: skip
-        keep = times.keep
-        t_s, line_numbers = times.t_s[keep], line_numbers[keep]
-        data = {k: v[keep] for k, v in data.items()}
+        t_s = times.t_s
+        if not times.keep.all():  # memory: compacted in place, no second copy of the columns
+            t_s, line_numbers = _compact(t_s, times.keep), _compact(line_numbers, times.keep)
+            data = {k: _compact(v, times.keep) for k, v in data.items()}
         resolution = _RESOLUTION_S.get(time_field.name)
         wraps, breaks = times.wraps, times.breaks
     else:
@@ -633,8 +678,8 @@ def read_log(
                 f"{path}: format {format!r} has no timestamps; give the nominal sample rate "
                 "rate_hz= (e.g. 10 for the Pololu Serial examples' 100 ms delay)"
             )
-        t_s, resolution, wraps, breaks = slots / rate_hz, 0.0, [], []
-    del slots
+        t_s, resolution, wraps, breaks = slots, 0.0, [], []
+        t_s /= rate_hz  # in place: the slots become the times
     try:
         sampling = describe_sampling(
             t_s, rate_hz=rate_hz, line=line_numbers, wraps=wraps, breaks=breaks,
@@ -658,10 +703,35 @@ def read_log(
     return df
 
 
-def _first_data_line(path, comment, skip_rows):
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for number, line in enumerate(fh, start=1):
-            s = line.strip()
+def _scale(field, fmt, sensors, ahrs_accel_shift):
+    """Factor from a value field's file value to SI; None for the time column (kept raw)."""
+    if field.kind == "time":
+        return None
+    if field.role is None:
+        return field.to_si
+    spec, fs = sensors[field.role]
+    # = counts_to_si(counts, spec, fs); the AHRS sketch prints accel counts >> shift, and a
+    # power of two times the sensitivity rounds exactly as the shifted-back counts would.
+    shift = 2**ahrs_accel_shift if fmt == "pololu-ahrs" and field.role == "accel" else 1
+    return spec.sensitivity_si(fs) * shift
+
+
+def _compact(a, keep, block=1 << 20):
+    """``a[keep]`` written over the front of ``a`` block by block (no full-size temporary)."""
+    n = 0
+    for s in range(0, a.size, block):
+        part = a[s : s + block][keep[s : s + block]]
+        a[n : n + part.size] = part
+        n += part.size
+    return a[:n]
+
+
+def _first_data_line(chunks, comment, skip_rows):
+    number = 0
+    for chunk in chunks:
+        for raw in chunk:
+            number += 1
+            s = raw.decode("utf-8", errors="replace").strip()
             if number > skip_rows and s and not (comment and s.startswith(comment)):
                 return s
     return ""
@@ -679,16 +749,21 @@ class _Timestamps:
         self.name, self.lines = name, line_numbers
         self.per_second = _TIME_UNITS[name]
         self.width = _COUNTER_WIDTH.get(name)
-        self.t = np.asarray(t_raw, dtype=np.float64)
-        step = np.diff(self.t)
-        forward = step[step > 0]
+        self.t = np.asarray(t_raw, dtype=np.float64)  # unwrapped and converted in place
+        self.step = np.diff(self.t)
         if rate_hz is not None:
             self.nominal = self.per_second / rate_hz
         else:
-            self.nominal = float(np.median(forward)) if forward.size else 1.0
+            forward = self.step[self.step > 0]
+            self.nominal = float(np.median(forward, overwrite_input=True)) if forward.size else 1.0
+            del forward
         # Samples faster than the clock ticks repeat its value: that is data, not an error.
         self.repeats_ok = self.width is not None and self.nominal <= 1.0
         self.limit = GAP_FACTOR * max(self.nominal, 1.0 if self.width else 0.0)
+        # A forward jump no gap of this clock can make: past the counter's range (the counter
+        # would have wrapped), or JUMP_FACTOR times the span the record's samples cover.
+        self.span = self.t.size * max(self.nominal, 1.0 if self.width else 0.0)
+        self.jump = min(JUMP_FACTOR * self.span, self.width or np.inf)
         self.keep = np.ones(self.t.size, dtype=bool)
         self.wraps, self.bad, self.breaks = [], [], []
 
@@ -697,14 +772,18 @@ class _Timestamps:
 
     def check(self):
         t, n = self.t, self.t.size
-        step = np.diff(t)
+        step = self.step
         plain = (step > 0) | ((step == 0) & self.repeats_ok)
+        plain &= step <= self.jump
         if plain.all():
-            self.t_s = t / self.per_second
+            del self.step
+            t /= self.per_second
+            self.t_s = t
             return self
         plain &= step <= self.limit  # an ordinary step: ahead, and not a gap (or a spike)
+        del step, self.step
         look = np.flatnonzero(~plain) + 1  # the samples whose step needs a closer look
-        out = t.copy()
+        out = t  # in place: sample i is written only after t[i] and t[i + 1] were read
         offset, last = 0.0, t[0]  # offset: added by the wraps and breaks so far
         i, kept = 1, True  # kept: sample i - 1 was accepted (last = t[i - 1] + offset)
         while i < n:
@@ -731,6 +810,10 @@ class _Timestamps:
                                                     f"{d / self.per_second:.6g} s and the next "
                                                     f"line comes back to {_num(t[i + 1])}: out "
                                                     "of sequence")  # fmt: skip
+                elif d > self.jump:
+                    offset, last = self._break(out, i, v, last, offset, (
+                        f"timestamp {_num(t[i])} jumps ahead by {d / self.per_second:.6g} s, "
+                        f"{self._jump_reason(d)}: not a gap of this clock"))  # fmt: skip
                 else:
                     out[i] = last = v
             elif (
@@ -749,20 +832,35 @@ class _Timestamps:
                 if nxt is not None and self._ahead(nxt - last):
                     kept = self._out_of_sequence(i, reason)
                 else:
-                    # The clock carries on from the new value (a reset?): a break of unknown
-                    # length.
-                    placed = last + self.nominal
-                    offset += placed - v
-                    out[i] = last = placed
-                    self.breaks.append({
-                        "line": int(self.lines[i]), "t_s": float(placed / self.per_second),
-                        "reason": f"{reason}, and the clock carries on from there (reset?): a "
-                                  "time break of unknown length; the next segment is placed "
-                                  "one nominal interval later",
-                    })  # fmt: skip
+                    # The clock carries on from the new value (a reset?).
+                    offset, last = self._break(out, i, v, last, offset,
+                                               f"{reason}, and the clock carries on from there "
+                                               "(reset?)")  # fmt: skip
             i += 1
-        self.t_s = out / self.per_second
+        out /= self.per_second
+        self.t_s = out
         return self
+
+    def _jump_reason(self, d):
+        unit = self.name.removeprefix("t_")
+        if self.width is not None and d > self.width:
+            days = self.width / self.per_second / 86400
+            return (f"more than the counter's range (2^32 {unit}, {days:.3g} days: the counter "
+                    "would have wrapped)")  # fmt: skip
+        return (f"more than {JUMP_FACTOR:g} times the {self.t.size} samples' span "
+                f"({self.span / self.per_second:.6g} s)")  # fmt: skip
+
+    def _break(self, out, i, v, last, offset, reason):
+        """A time break of unknown length at sample i: the next segment is placed one nominal
+        interval later (reported); returns the new (offset, last)."""
+        placed = last + self.nominal
+        out[i] = placed
+        self.breaks.append({
+            "line": int(self.lines[i]), "t_s": float(placed / self.per_second),
+            "reason": f"{reason}: a time break of unknown length; the next segment is placed "
+                      "one nominal interval later",
+        })  # fmt: skip
+        return offset + placed - v, placed
 
     def _out_of_sequence(self, i, reason):
         """Drop sample i (reported); returns False: it is not kept."""

@@ -42,7 +42,7 @@ import os
 import numpy as np
 import pandas as pd
 
-from .logs import LogFormatError
+from .errors import LogFormatError
 from .sampling import describe_sampling
 from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 

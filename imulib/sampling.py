@@ -27,7 +27,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Sampling", "describe_sampling", "GAP_FACTOR", "JITTER_RTOL"]
+__all__ = [
+    "Sampling",
+    "describe_sampling",
+    "resample_uniform",
+    "GAP_FACTOR",
+    "JITTER_RTOL",
+    "JUMP_FACTOR",
+    "RESAMPLE_FACTOR",
+]
 
 #: An interval longer than this many nominal intervals is a gap.
 GAP_FACTOR = 1.5
@@ -290,3 +298,41 @@ def _resolution(t: np.ndarray) -> float:
         if (np.abs(ticks - np.rint(ticks)) <= slack).all():
             return res
     return 0.0
+
+
+#: A forward jump longer than this many times the span the record's samples cover (N nominal
+#: intervals) cannot be a gap of that recording: the reader refuses it in strict mode.
+JUMP_FACTOR = 1e6
+
+#: :func:`resample_uniform` refuses a grid of more than this many times the record's samples.
+RESAMPLE_FACTOR = 10
+
+
+def resample_uniform(t, x, rate_hz: float, *, max_factor: float = RESAMPLE_FACTOR):
+    """``x`` linearly interpolated onto a uniform grid at ``rate_hz`` from ``t[0]`` to ``t[-1]``.
+
+    The grid's size is checked before anything is allocated: more than ``max_factor`` times
+    the record's own samples (gaps longer than the data, or a rate far above the samples')
+    raises instead of asking for terabytes.
+
+    Returns
+    -------
+    numpy.ndarray
+        The resampled values (the grid is ``t[0] + k / rate_hz``).
+
+    Raises
+    ------
+    ValueError
+        A grid over ``max_factor × len(t)`` samples.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    count = float(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1  # a float: never overflows
+    if not count <= max_factor * t.size:
+        raise ValueError(
+            f"resampling {t.size} samples over {t[-1] - t[0]:.6g} s at {rate_hz:.9g} Hz needs a "
+            f"grid of {count:.4g} samples ({count * 8 / 2**30:.4g} GiB), over {max_factor:g} "
+            "times the record's own: its gaps are longer than its data; analyse the longest "
+            "segment instead"
+        )
+    grid = t[0] + np.arange(int(count)) / rate_hz
+    return np.interp(grid, t, x)
