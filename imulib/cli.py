@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .inputs import STDIN, read_table
 from .logs import FORMATS, LogFormatError, read_log
-from .sampling import GAP_FACTOR, Sampling, describe_sampling
+from .sampling import GAP_FACTOR, Sampling, describe_sampling, resample_uniform
 from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = ["main"]
@@ -53,6 +54,8 @@ _NO_DATES = {".png": {"Software": None}, ".pdf": {"CreationDate": None}, ".svg":
 
 
 def _input_file(path) -> Path:
+    if os.fspath(path) == STDIN:  # standard input: the readers read it
+        return Path(path)
     path = Path(path)
     if not path.exists():
         raise CliError(f"file not found: {path}")
@@ -204,8 +207,7 @@ def _read_input(path, args, progress_label=None) -> pd.DataFrame:
     if fmt is None:
         raise CliError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
     if fmt == "csv":
-        df = pd.read_csv(path)
-        df.attrs.update(skipped=[], line=np.arange(2, len(df) + 2))  # line 1 is the header
+        df = read_table(path)  # the header's columns exactly; errors name the file and line
         if len(df) == 0:
             raise CliError(f"{path}: no data rows")
         try:
@@ -375,13 +377,13 @@ def _uniform_record(t, x, sampling: Sampling, how: str, path):
             f"interpolation onto a {rate:.6g} Hz grid, which smooths the shortest τ)"
         )
     if how == "resample":
-        grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1) / rate
+        resampled = resample_uniform(t, x, rate)  # refuses a grid > 10x the samples
         return (
-            np.interp(grid, t, x),
+            resampled,
             rate,
             (
                 f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
-                f"({grid.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
+                f"({resampled.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
                 "interpolation averages neighbours, so σ at the shortest τ is biased low"
             ),
         )

@@ -175,55 +175,75 @@ def read_table(path):
     """Read a CSV table with a header row; every error names the file (and line).
 
     The columns are exactly the header's: a row with more fields than the header is an error
-    (pandas would otherwise take the extra leading fields as the row index and shift every
-    column), as is one with fewer. ``df.attrs["line"]`` holds each row's 1-based line number.
+    naming its line (pandas would otherwise take the extra leading fields as the row index
+    and shift every column, or drop the extra ones). ``df.attrs["line"]`` holds each row's
+    1-based line number (the header is line 1).
 
     Raises
     ------
     LogFormatError
-        A row with a wrong number of fields, bytes that are not UTF-8, a binary file.
+        A row with more fields than the header, bytes that are not UTF-8, a binary file.
     ValueError
-        No columns (an empty file), no data rows; a FIFO or device (:func:`open_input`).
+        No columns (an empty file); a FIFO or device (:func:`open_input`).
     """
+    import warnings
+
     import pandas as pd
 
-    fh, _size = open_input(path)
+    fh, size = open_input(path)
     with fh:
-        head = fh.peek(64)[:64] if hasattr(fh, "peek") else b""
-        if kind := binary_kind(head):
+        source = io.BytesIO(fh.read()) if size is None else fh  # stdin: read once, re-readable
+        if kind := binary_kind(source.read(64)):
             raise LogFormatError(path, 1, "file", kind)
-        text = fh.read() if _size is None else None  # standard input: read once
-        source = io.BytesIO(text) if text is not None else fh
+        source.seek(0)
         try:
-            df = pd.read_csv(
-                source, index_col=False, encoding="utf-8", engine="c", on_bad_lines="error",
-                skip_blank_lines=True, encoding_errors="strict",
-            )  # fmt: skip
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", pd.errors.ParserWarning)
+                df = pd.read_csv(source, index_col=False, encoding="utf-8", engine="c")
         except pd.errors.EmptyDataError:
             raise ValueError(f"{path}: no columns (an empty file, or only blank lines)") from None
         except pd.errors.ParserError as e:
             if m := _TOKENIZE_RE.search(str(e)):
                 expected, line, saw = m.groups()
-                raise LogFormatError(
-                    path, int(line), "line",
-                    f"{saw} fields, but the header has {expected}: a CSV row must have one "
-                    "field per column name (extra fields would shift the columns)",
-                ) from None  # fmt: skip
-            raise ValueError(f"{path}: not a readable CSV table ({str(e)[:200]})") from None
+                _too_many_fields(path, int(line), int(saw), int(expected))
+            raise ValueError(
+                f"{path}: not a readable CSV table ({quote(str(e).strip())})"
+            ) from None
         except UnicodeDecodeError:
-            source.seek(0)
-            for number, raw in enumerate(source, start=1):
-                try:
-                    raw.decode("utf-8")
-                except UnicodeDecodeError as e:
-                    raise LogFormatError(
-                        path, number, "line",
-                        f"bytes that are not UTF-8 text: {quote(raw[max(e.start - 10, 0):][:40])}",
-                    ) from None  # fmt: skip
-            raise ValueError(f"{path}: bytes that are not UTF-8 text") from None
-    if pd.api.types.is_integer_dtype(df.columns.dtype) or not isinstance(df.index, pd.RangeIndex):
-        raise ValueError(f"{path}: the header row is not a row of column names")  # not reached
-    # Fewer fields than the header are NaN in pandas: find them, a row must be complete.
-    line = np.arange(2, len(df) + 2)  # line 1 is the header (blank lines are not counted here)
-    df.attrs.update(skipped=[], line=line, path=os.fspath(path))
+            _not_utf8(path, source)
+        if any(issubclass(w.category, pd.errors.ParserWarning) for w in caught):
+            _find_long_row(path, source, len(df.columns))  # every row longer than the header
+    df.attrs.update(skipped=[], line=np.arange(2, len(df) + 2), path=os.fspath(path))
     return df
+
+
+def _too_many_fields(path, line, saw, expected):
+    raise LogFormatError(
+        path, line, "line",
+        f"{saw} fields, but the header has {expected}: each row needs exactly one field per "
+        "column name (extra fields would shift the columns)",
+    )  # fmt: skip
+
+
+def _find_long_row(path, source, expected):
+    import csv
+
+    source.seek(0)
+    reader = csv.reader(io.TextIOWrapper(source, encoding="utf-8", newline=""))
+    for row in reader:
+        if len(row) > expected:
+            _too_many_fields(path, reader.line_num, len(row), expected)
+    raise ValueError(f"{path}: rows with more fields than the header")  # pandas saw one
+
+
+def _not_utf8(path, source):
+    source.seek(0)
+    for number, raw in enumerate(source, start=1):
+        try:
+            raw.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise LogFormatError(
+                path, number, "line",
+                f"bytes that are not UTF-8 at byte {e.start + 1}: {quote(raw[e.start :][:20])}",
+            ) from None  # fmt: skip
+    raise ValueError(f"{path}: bytes that are not UTF-8 text")

@@ -43,10 +43,16 @@ import numpy as np
 import pandas as pd
 
 from .errors import LogFormatError
-from .sampling import describe_sampling
+from .inputs import STDIN, open_input
+from .sampling import JUMP_FACTOR, describe_sampling
 from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 
-__all__ = ["SENSORS", "AXES", "read_robot_mat"]
+__all__ = ["SENSORS", "AXES", "QUATERNION_NORM_TOL", "read_robot_mat"]
+
+#: A truth quaternion whose norm is within this of 1 is normalised (and said); one further
+#: away is an error, unless it lies between two unit neighbours of opposite sign (the data
+#: set's linear interpolation across q -> -q, normalised and listed).
+QUATERNION_NORM_TOL = 0.01
 
 #: Boards of the data set and the unit their ``SENSgyro`` is stored in.
 SENSORS = {
@@ -92,6 +98,84 @@ def _mapped(raw: np.ndarray, mapping) -> np.ndarray:
     return np.stack([sign * raw[row] for row, sign in mapping])
 
 
+def _first(numbers, k=10):
+    text = ", ".join(map(str, numbers[:k]))
+    return (
+        text + (f" … (+{len(numbers) - k} more)" if len(numbers) > k else "") if numbers else "none"
+    )
+
+
+def _quaternion_norms(q, norm, usable):
+    """(flips, wrong): sample indices whose norm is off by more than the tolerance and that
+    are (flips) or are not (wrong) on the chord between unit neighbours of opposite sign."""
+    unit = usable & (np.abs(norm - 1) <= QUATERNION_NORM_TOL)
+    flips, wrong = [], []
+    for i in np.flatnonzero(usable & ~unit):
+        before = np.flatnonzero(unit[:i])
+        after = np.flatnonzero(unit[i + 1 :])
+        on_chord = False
+        if before.size and after.size:
+            qa, qb = q[before[-1]], q[i + 1 + after[0]]
+            d = qb - qa
+            s = np.clip((q[i] - qa) @ d / (d @ d), 0.0, 1.0)
+            on_chord = qa @ qb < 0 and np.linalg.norm(q[i] - qa - s * d) <= QUATERNION_NORM_TOL
+        (flips if on_chord else wrong).append(int(i))
+    return flips, wrong
+
+
+def _load(path) -> dict:
+    """The variables of a MATLAB v5 file (scipy) or v7.3 file (HDF5, h5py), by name."""
+    from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
+
+    fh, size = open_input(path)  # a regular file, never a FIFO or device
+    with fh:
+        if size == 0:
+            raise LogFormatError(path, 0, "file", "empty file (0 bytes), not a MATLAB file")
+        head = fh.read(128)
+        fh.seek(0)
+        if head.startswith(b"MATLAB 7.3"):
+            return _load_v73(path, fh)
+        if head.startswith(b"\x89HDF"):
+            return _load_v73(path, fh)
+        try:
+            return loadmat(fh, variable_names=_VARIABLES + _OPTIONAL)
+        except (ValueError, OSError, TypeError, MatReadError, NotImplementedError) as e:
+            why = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
+            raise LogFormatError(path, 0, "file", f"not a readable MATLAB file: {why}") from None
+
+
+# MATLAB classes of numeric matrices in a v7.3 file (the attribute MATLAB_class of a dataset).
+_NUMERIC_CLASSES = {"double", "single", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+                    "int64", "uint64", "logical"}  # fmt: skip
+
+
+def _load_v73(path, fh) -> dict:
+    """A MATLAB v7.3 file: HDF5, each variable a dataset stored transposed (column-major)."""
+    import h5py
+
+    out = {}
+    try:
+        f = h5py.File(fh, "r")
+    except OSError as e:
+        raise LogFormatError(
+            path, 0, "file", f"not a readable MATLAB v7.3 (HDF5) file: {e}"
+        ) from None
+    with f:
+        for name in _VARIABLES + _OPTIONAL:
+            if name not in f:
+                continue
+            obj = f[name]
+            cls = obj.attrs.get("MATLAB_class", b"")
+            cls = cls.decode() if isinstance(cls, bytes) else str(cls)
+            if not isinstance(obj, h5py.Dataset) or cls not in _NUMERIC_CLASSES:
+                kind = {"cell": "a cell array", "struct": "a struct", "char": "text"}
+                raise LogFormatError(path, 0, name, f"{kind.get(cls, f'MATLAB class {cls!r}')}, "
+                                                    "expected a numeric matrix")  # fmt: skip
+            out[name] = np.asarray(obj[()]).T
+    return out
+
+
 def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | None = None):
     """Read one robot-arm recording: SI units, tool axes, truth in the robot base frame.
 
@@ -135,23 +219,23 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
     >>> len(df), round(float(df["az_mps2"][:50].mean()), 1)
     (3352, 9.8)
     """
-    from scipy.io import loadmat
-
     if sensor not in SENSORS:
         raise ValueError(f"unknown robot-mat sensor {sensor!r}; known: {', '.join(SENSORS)}")
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"log file not found: {path}")
-    try:
-        mat = loadmat(path, variable_names=_VARIABLES + _OPTIONAL)
-    except (ValueError, OSError, TypeError) as e:
-        raise LogFormatError(path, 0, "file", f"not a readable MATLAB v5 file: {e}") from None
+    if path == STDIN:
+        raise ValueError("a .mat file is read from a file, not from standard input")
+    mat = _load(path)
     raw = {}
     for name in _VARIABLES:
         rows = 1 if name == "MATLABtime" else len(_COLUMNS[name])
         if name not in mat:
             raise LogFormatError(path, 0, name, "variable missing")
-        a = np.asarray(mat[name], dtype=np.float64)
+        a = np.asarray(mat[name])
+        if a.dtype.kind not in "biuf":  # a cell array, struct or text: not a matrix of numbers
+            what = {"O": "a cell array", "V": "a struct", "U": "text", "S": "text"}
+            raise LogFormatError(path, 0, name, f"{what.get(a.dtype.kind, a.dtype)}, expected "
+                                                f"a numeric {rows}xN matrix")  # fmt: skip
+        a = a.astype(np.float64)
         if a.ndim != 2 or a.shape[0] != rows or a.shape[1] < 2:
             raise LogFormatError(path, 0, name, f"shape {a.shape}, expected ({rows}, N)")
         raw[name] = a
@@ -190,22 +274,37 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         values.update(zip(_COLUMNS[name], rows, strict=True))
     df = pd.DataFrame(values)
     line = np.arange(1, len(df) + 1)
-    # Upstream interpolated the robot's quaternion linearly, also across a sign flip (q → −q):
-    # there the stored samples shrink towards zero length. Normalise every quaternion and
-    # report the samples that were shorter than 0.99 (their orientation is then the nearer
-    # robot sample's: an error of at most half a robot step, ≈ 35 ms of rotation).
-    qcols = list(_COLUMNS["ABBquaternion"])
-    norm = np.linalg.norm(df[qcols].to_numpy(), axis=1)
-    short = np.flatnonzero(norm < 0.99)
-    df[qcols] = df[qcols].to_numpy() / norm[:, None]
-
+    column0 = 1 if placeholder else 0  # a sample's column in the file, 0-based
     bad = []
-    nan = df.isna().to_numpy()
-    for i in np.flatnonzero(nan.any(axis=1)):
-        field = df.columns[np.flatnonzero(nan[i])[0]]
-        bad.append((int(line[i]), field, "NaN value (a dropped wireless packet)"))
-    keep = ~nan.any(axis=1)
+    finite = np.isfinite(df.to_numpy())
+    for i in np.flatnonzero(~finite.all(axis=1)):
+        field = df.columns[np.flatnonzero(~finite[i])[0]]
+        variable = next(v for v, cols in _COLUMNS.items() if field in cols) if field != "t_s" \
+            else "MATLABtime"  # fmt: skip
+        value = df.at[i, field]
+        what = "NaN value" if np.isnan(value) else "infinite value (or one that overflows in SI)"
+        if np.isnan(value) and variable.startswith("SENS"):
+            what += " (a dropped wireless packet)"
+        bad.append((int(line[i]), field, f"{what} in {variable}(:, {i + column0 + 1})"))
+    keep = finite.all(axis=1)
+    qcols = list(_COLUMNS["ABBquaternion"])
+    q = df[qcols].to_numpy()
+    norm = np.linalg.norm(q, axis=1)
+    flips, wrong = _quaternion_norms(q, norm, keep)
+    for i in wrong:
+        bad.append((int(line[i]), "truth_qw", (
+            f"quaternion ABBquaternion(:, {i + column0 + 1}) has norm {norm[i]:.6g}, not 1 within "
+            f"{QUATERNION_NORM_TOL:g}, and is not an interpolation across q -> -q: not a "
+            "rotation (never renormalised)")))  # fmt: skip
+        keep[i] = False
+    # Within the tolerance, and the interpolations across a sign flip, are normalised (said in
+    # attrs and in "notes"); the latter take the nearer robot sample's orientation: an error of
+    # at most half a robot step, about 35 ms of rotation.
+    df[qcols] = q / np.where(keep, norm, 1.0)[:, None]
     t = df["t_s"].to_numpy()
+    dt = np.diff(t[keep])
+    forward = dt[dt > 0]
+    jump = JUMP_FACTOR * t.size * (float(np.median(forward)) if forward.size else np.inf)
     last = -np.inf
     for i in range(len(t)):
         if not keep[i]:
@@ -213,11 +312,26 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         if t[i] <= last:
             bad.append((int(line[i]), "t_s", f"timestamp {t[i]:g} s not after {last:g} s"))
             keep[i] = False
+        elif last > -np.inf and t[i] - last > jump:
+            bad.append((int(line[i]), "t_s", (
+                f"timestamp {t[i]:.6g} s jumps ahead by {t[i] - last:.6g} s, more than "
+                f"{JUMP_FACTOR:g} times the {t.size} samples' span: not a gap of this "
+                "clock")))  # fmt: skip
+            keep[i] = False
         else:
             last = t[i]
     bad.sort()
     if bad and strict:
         raise LogFormatError(path, *bad[0])
+    renormalised = [int(line[i]) for i in flips if keep[i]]
+    plain = keep.copy()
+    plain[flips] = False
+    deviation = float(np.max(np.abs(norm[plain] - 1), initial=0.0))
+    notes = [
+        f"truth quaternions normalised: {len(renormalised)} interpolated across q -> -q by the "
+        f"data set (samples {_first(renormalised)}), the others' norms within {deviation:.2g} "
+        f"of 1 (tolerance {QUATERNION_NORM_TOL:g})"
+    ]
     df = df[keep].reset_index(drop=True)
     line = line[keep]
     if df.empty:
@@ -234,7 +348,8 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         sensor=sensor,
         placeholder_dropped=placeholder,
         truth_interpolated=interpolated,
-        truth_renormalised=[int(line[i]) for i in short],
+        truth_renormalised=renormalised,
+        notes=notes,
         line=line,
         skipped=[{"line": n, "field": f, "reason": r} for n, f, r in bad],
         sampling=sampling,
