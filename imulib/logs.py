@@ -29,6 +29,7 @@ import codecs
 import csv
 import io
 import itertools
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -214,7 +215,7 @@ def _parse_line(fields, tokens):
                 what = "a finite number" if tok.lower() in _NON_FINITE else "a number"
                 raise _Bad(f.name, f"not {what} (ASCII digits): {quote(tok)}")
             v = float(tok)
-            if not np.isfinite(v * f.to_si):
+            if not math.isfinite(v * f.to_si):
                 raise _Bad(f.name, _overflow(tok, f))
         values.append(v)
     if len(tokens) > n_expected:
@@ -393,8 +394,9 @@ class _Scan:
                     return False
                 v = np.fromiter(map(float, text), np.float64, len(text))
                 # 1e999 is inf, 1e308 g is inf in m/s²: the line parser names them.
-                if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
-                    return False
+                with np.errstate(over="ignore"):
+                    if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
+                        return False
                 values.append(v)
         n = len(chunk)
         self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))

@@ -261,14 +261,15 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
 
     axes = AXES[sensor]
     gyro_to_si = 1.0 if SENSORS[sensor] == "rad/s" else RAD_PER_DEG
-    si = {
-        "SENSacc": _mapped(raw["SENSacc"], axes["acc"]) * STANDARD_GRAVITY_MPS2,
-        "SENSgyro": _mapped(raw["SENSgyro"], axes["gyro"]) * gyro_to_si,
-        "SENSmag": _mapped(raw["SENSmag"], axes["mag"]) * 1e-6,  # µT → T
-        "ABBposition": raw["ABBposition"] * 1e-3,  # mm → m
-        # conjugate: the file's quaternion takes base-frame vectors into the tool frame
-        "ABBquaternion": raw["ABBquaternion"] * np.array([[1.0], [-1.0], [-1.0], [-1.0]]),
-    }
+    with np.errstate(over="ignore"):  # an overflow is inf, reported below as not finite
+        si = {
+            "SENSacc": _mapped(raw["SENSacc"], axes["acc"]) * STANDARD_GRAVITY_MPS2,
+            "SENSgyro": _mapped(raw["SENSgyro"], axes["gyro"]) * gyro_to_si,
+            "SENSmag": _mapped(raw["SENSmag"], axes["mag"]) * 1e-6,  # µT → T
+            "ABBposition": raw["ABBposition"] * 1e-3,  # mm → m
+            # conjugate: the file's quaternion takes base-frame vectors into the tool frame
+            "ABBquaternion": raw["ABBquaternion"] * np.array([[1.0], [-1.0], [-1.0], [-1.0]]),
+        }
     values = {"t_s": raw["MATLABtime"][0]}
     for name, rows in si.items():
         values.update(zip(_COLUMNS[name], rows, strict=True))
