@@ -363,13 +363,13 @@ class _Scan:
         elif self.fmt == "pololu-ahrs":
             data, sep = data.replace(b":", b":,"), ","
         # Numbers are parsed here exactly as by the line parser: integers by pandas (exact),
-        # other numbers as text checked against the same pattern and converted by float()
-        # (correctly rounded, which pandas' own float parser is not).
-        as_text = {j: str for j, f in enumerate(self.fields) if f.kind in ("float", "time")}
+        # other numbers by its float parser, correctly rounded in pandas 3 (the value float()
+        # gives; tests/test_reader_reliability.py checks hard cases). Anything that is not a
+        # number, or not finite, is left to the line parser, which names it.
         try:
             frame = pd.read_csv(
                 io.BytesIO(data), sep=sep, header=None, engine="c", na_filter=False,
-                quoting=csv.QUOTE_NONE, skip_blank_lines=False, dtype=as_text,
+                quoting=csv.QUOTE_NONE, skip_blank_lines=False,
                 skipinitialspace=sep != r"\s+", low_memory=False,
             )  # fmt: skip
         except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
@@ -389,11 +389,10 @@ class _Scan:
                     return False
                 values.append(col.to_numpy())
             else:
-                text = col.str.strip()
-                if not text.str.fullmatch(_FLOAT_RE.pattern).all():
+                if col.dtype.kind not in "iuf":
                     return False
-                v = np.fromiter(map(float, text), np.float64, len(text))
-                # 1e999 is inf, 1e308 g is inf in m/s²: the line parser names them.
+                v = col.to_numpy(np.float64)  # an int64 rounds to float64 as float(text) does
+                # nan, inf, 1e999 (inf) and 1e308 g (inf in m/s²): the line parser names them.
                 with np.errstate(over="ignore"):
                     if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
                         return False
@@ -751,39 +750,47 @@ class _Timestamps:
         self.name, self.lines = name, line_numbers
         self.per_second = _TIME_UNITS[name]
         self.width = _COUNTER_WIDTH.get(name)
-        self.t = np.asarray(t_raw, dtype=np.float64)  # unwrapped and converted in place
-        self.step = np.diff(self.t)
+        self.t = t = np.asarray(t_raw, dtype=np.float64)  # unwrapped and converted in place
         if rate_hz is not None:
             self.nominal = self.per_second / rate_hz
-        else:
-            forward = self.step[self.step > 0]
-            self.nominal = float(np.median(forward, overwrite_input=True)) if forward.size else 1.0
-            del forward
+        else:  # the median of at most ~100,000 evenly spread steps (as describe_sampling's)
+            k = t.size // 100_000 + 1
+            sample = t[1:][::k] - t[:-1][::k]
+            forward = sample[sample > 0]
+            self.nominal = float(np.median(forward)) if forward.size else 1.0
         # Samples faster than the clock ticks repeat its value: that is data, not an error.
         self.repeats_ok = self.width is not None and self.nominal <= 1.0
         self.limit = GAP_FACTOR * max(self.nominal, 1.0 if self.width else 0.0)
         # A forward jump no gap of this clock can make: past the counter's range (the counter
         # would have wrapped), or JUMP_FACTOR times the span the record's samples cover.
-        self.span = self.t.size * max(self.nominal, 1.0 if self.width else 0.0)
+        self.span = t.size * max(self.nominal, 1.0 if self.width else 0.0)
         self.jump = min(JUMP_FACTOR * self.span, self.width or np.inf)
-        self.keep = np.ones(self.t.size, dtype=bool)
+        self.keep = np.ones(t.size, dtype=bool)
         self.wraps, self.bad, self.breaks = [], [], []
+
+    def _steps_within(self, limit, block=1 << 18):
+        """Bool mask of the steps that are ahead and at most ``limit`` (no array of steps)."""
+        t = self.t
+        mask = np.empty(max(t.size - 1, 0), dtype=bool)
+        for s in range(0, mask.size, block):
+            step = np.diff(t[s : s + block + 1])
+            ok = step > 0
+            if self.repeats_ok:
+                ok |= step == 0
+            ok &= step <= limit
+            mask[s : s + block] = ok
+        return mask
 
     def _ahead(self, step):
         return step > 0 or (step == 0 and self.repeats_ok)
 
     def check(self):
         t, n = self.t, self.t.size
-        step = self.step
-        plain = (step > 0) | ((step == 0) & self.repeats_ok)
-        plain &= step <= self.jump
-        if plain.all():
-            del self.step
+        if self._steps_within(self.jump).all():
             t /= self.per_second
             self.t_s = t
             return self
-        plain &= step <= self.limit  # an ordinary step: ahead, and not a gap (or a spike)
-        del step, self.step
+        plain = self._steps_within(self.limit)  # an ordinary step: ahead, not a gap (or spike)
         look = np.flatnonzero(~plain) + 1  # the samples whose step needs a closer look
         out = t  # in place: sample i is written only after t[i] and t[i + 1] were read
         offset, last = 0.0, t[0]  # offset: added by the wraps and breaks so far

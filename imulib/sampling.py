@@ -254,7 +254,8 @@ def describe_sampling(
     ]
     min_dt, max_dt = (float(dt.min()), float(dt.max())) if dt.size else (nominal, nominal)
     dev = np.abs(np.subtract(dt, nominal, out=dt), out=dt)  # dt's own buffer: one copy at most
-    dev[dev <= 8 * np.finfo(float).eps * np.abs(t).max()] = 0.0  # float rounding of t, not jitter
+    # float rounding of t, not jitter (t is non-decreasing: its largest |t| is at an end)
+    dev[dev <= 8 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))] = 0.0
     if n_regular:
         jitter = float(dev.max(where=regular, initial=0.0))
         jitter_rms = float(np.sqrt(np.square(dev, out=dev).sum(where=regular) / n_regular))

@@ -71,6 +71,16 @@ CANDIDATES = [
     "1500 0.5 0",
     "1500 0.5 0 1 2",
     "1500 0.5 0 0x10",
+    "1500 0.5 0 0x1p3",  # a C99 hex float
+    "1500 0.5 0 True",
+    "1500 0.5 0 NA",
+    "1500 0.5 0 Infinity",
+    "1500 0.5 0 1e",
+    "1500 0.5 0 1.e5",
+    "1500 0.5 0 -007",
+    "1500 0.5 0 +5",
+    "1500 0.5 0 18446744073709551617",  # over uint64
+    "1500 0.5 0 2.4703282292062328e-324",  # rounds to the smallest subnormal
 ]
 
 
@@ -96,6 +106,20 @@ def test_class3_fast_and_slow_parsers_accept_the_same_lines(tmp_path, monkeypatc
     assert mixed_skipped[: len(fast_skipped)] == fast_skipped
     assert mixed_skipped[len(fast_skipped) :] == [(100, "ax_mps2", mixed_skipped[-1][2])]
     pd.testing.assert_frame_equal(mixed, fast)  # the extra bad line changes nothing else
+
+
+def test_class3_fast_path_rounds_decimals_as_float_does(tmp_path):
+    """The fast path converts decimals with pandas' parser: it must give float(text) bit for
+    bit (IEEE 754 correct rounding), as the line parser does, on hard cases: 17-19 digit
+    mantissas across the whole exponent range, halfway cases and subnormals."""
+    rng = np.random.default_rng(25)
+    mantissas, exponents = rng.integers(1, 10**18, 5000), rng.integers(-340, 290, 5000)
+    texts = [f"{int(m)}e{int(e)}" for m, e in zip(mantissas, exponents, strict=True)]
+    texts += [f"0.{int(d):018d}" for d in rng.integers(0, 10**18, 5000)]
+    texts += ["9007199254740993", "2.2250738585072011e-308", "0.1", "1e23", "5e-324"]
+    lines = "".join(f"{k}.0 {x}\n" for k, x in enumerate(texts))
+    df = read_log(write(tmp_path, lines), "columns", columns=["t_s", "v"])
+    assert df["v"].to_numpy().tolist() == [float(x) for x in texts]
 
 
 def _robot_variables(board="MPU9150", n=1):
