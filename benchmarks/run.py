@@ -298,6 +298,69 @@ def pololu_cases():
     return rows
 
 
+# read_log alone in a child process: its time, its peak RSS (VmHWM) after the imports and at
+# the end, and the bytes of the arrays it returns (issue 25: "output arrays plus a constant").
+_READ_LOG_CHILD = """
+import json, sys, time
+import pandas as pd
+from imulib import read_log
+def hwm():
+    with open("/proc/self/status") as fh:
+        return next(int(l.split()[1]) / 1024 for l in fh if l.startswith("VmHWM:"))
+fmt, path = sys.argv[1], sys.argv[2]
+base = hwm()
+t0 = time.perf_counter()
+if fmt == "pandas":
+    df = pd.read_csv(path, sep=r"\\s+", header=None)
+else:
+    kw = {"rate_hz": 100} if fmt == "pololu" else {"columns": ["t_ms", "ax_counts", "ay_counts",
+                                                               "az_counts"]}
+    df = read_log(path, fmt, **kw)
+seconds = time.perf_counter() - t0
+out = sum(df[c].to_numpy().nbytes for c in df) + df.attrs.get("line", df.index).nbytes
+json.dump({"seconds": seconds, "peak_mb": hwm(), "imports_mb": base, "output_mb": out / 2**20},
+          sys.stdout)
+"""
+COLUMNS_FILE = HERE / "columns-2M.log"
+
+
+def read_log_memory_cases():
+    """``read-log-*-2M``: read_log's peak memory against its output arrays (pololu, columns).
+
+    The 2,000,000-line ``columns`` log (t_ms and three raw counts, 60 MB, 100 Hz) is generated
+    once into ``benchmarks/`` (not committed); reference: pandas ``read_csv`` of the same text.
+    ``peak_mb - imports_mb - output_mb`` is what reading costs beyond its result.
+    """
+    make_pololu_file()
+    if not (COLUMNS_FILE.exists() and COLUMNS_FILE.stat().st_size == 30 * POLOLU_LINES):
+        rng = np.random.default_rng(2025)
+        t = 10_000_000 + 10 * np.arange(POLOLU_LINES)
+        counts = np.rint([0, 0, 16393] + rng.normal(0.0, 17.0, (POLOLU_LINES, 3))).astype(int)
+        with open(COLUMNS_FILE.with_suffix(".tmp"), "w") as fh:
+            np.savetxt(fh, np.column_stack([t, counts]), fmt="%d %6d %6d %6d")
+        COLUMNS_FILE.with_suffix(".tmp").replace(COLUMNS_FILE)
+
+    def child(*args):
+        proc = subprocess.run([sys.executable, "-c", _READ_LOG_CHILD, *map(str, args)],
+                              capture_output=True, text=True, check=True)  # fmt: skip
+        return json.loads(proc.stdout)
+
+    rows = []
+    for fmt, file in (("pololu", POLOLU_FILE), ("columns", COLUMNS_FILE)):
+        run, ref = child(fmt, file), child("pandas", file)
+        file_mb = file.stat().st_size / 2**20
+        r = row(f"read-log-{fmt}-2M", POLOLU_LINES, run["seconds"], ref["seconds"], 0.0,
+                f"pandas read_csv, unchecked (peak {ref['peak_mb']:.0f} MB)", file_mb=file_mb,
+                imports_mb=run["imports_mb"], output_mb=run["output_mb"])  # fmt: skip
+        r["peak_mb"] = run["peak_mb"]  # the child's own peak
+        rows.append(r)
+        print(f"{r['name']}: {run['seconds']:.2f} s, peak {run['peak_mb']:.0f} MB = imports "
+              f"{run['imports_mb']:.0f} + output {run['output_mb']:.0f} + "
+              f"{run['peak_mb'] - run['imports_mb'] - run['output_mb']:.0f} MB "
+              f"({file_mb:.0f} MB file)")  # fmt: skip
+    return rows
+
+
 def markdown_table(results) -> str:
     lines = [
         "| case | n | imulib [s] | reference [s] | ratio | max rel diff | peak MB | reference |",
@@ -367,6 +430,7 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     results = kalman_cases((50_000, 882_472), rng) + allan_cases((50_000, 882_472), rng)
     results += pololu_cases()
+    results += read_log_memory_cases()
     if not args.quick:
         results += month_case()
     machine = f"{platform.machine()}, {platform.python_version()}, numpy {np.__version__}"
