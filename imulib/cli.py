@@ -293,6 +293,8 @@ def _report_input(df, args, name=None) -> Sampling:
             more = f" (+{len(skipped) - 20} more)" if len(skipped) > 20 else ""
             print(f"{prefix}skipped {len(skipped)} bad line(s): {lines}{more}", file=sys.stderr)
         print(f"{prefix}{sampling.summary()}", file=sys.stderr)
+        for note in df.attrs.get("notes", []):  # what a reader normalised (robot-mat: q)
+            print(f"{prefix}{note}", file=sys.stderr)
     return sampling
 
 

@@ -315,7 +315,7 @@ def test_class9_quaternions_off_unit_norm_are_errors_not_renormalised(tmp_path, 
         np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
 
 
-def test_class9_small_renormalisation_and_sign_flips_are_reported():
+def test_class9_small_renormalisation_and_sign_flips_are_reported(tmp_path):
     # MPU9150 path 1: norms within 0.0012 of 1 (the tolerance is 0.01), no sign flip.
     df = read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
     (note,) = df.attrs["notes"]
@@ -325,6 +325,11 @@ def test_class9_small_renormalisation_and_sign_flips_are_reported():
     # LSM9DS0 path 1: 18 samples on the data set's chord across q -> -q (norms down to 0).
     df = read_log(datasets.path("robot-lsm9ds0-path1"), "robot-mat", sensor="LSM9DS0")
     assert len(df.attrs["truth_renormalised"]) == 18 and "18 interpolated" in df.attrs["notes"][0]
+    # ... and the command's summary says it.
+    path = datasets.path("robot-lsm9ds0-path1")
+    r = run_imulib("decode", path, "--format", "robot-mat", "--sensor", "LSM9DS0", "-o",
+                   tmp_path / "o.csv")  # fmt: skip
+    assert r.returncode == 0 and "truth quaternions normalised: 18 interpolated" in r.stderr
 
 
 # --- class 10: jumps no gap of the clock can make -----------------------------------------------
