@@ -522,7 +522,8 @@ def read_log(
     Parameters
     ----------
     path : str or path-like
-        The log file.
+        The log file: a regular file, or ``"-"`` for standard input (a FIFO, a device or a
+        socket is refused before anything is read).
     format : {"pololu", "pololu-legacy", "pololu-gyro", "pololu-ahrs", "columns"}
         ``"pololu"``: ``A: %6d %6d %6d    M: %6d %6d %6d`` (lsm303-arduino ``Serial``);
         ``"pololu-legacy"``: ``A X: .. Y: .. Z: .. M X: .. Y: .. Z: ..`` (its older version);
@@ -585,11 +586,15 @@ def read_log(
     Raises
     ------
     LogFormatError
-        Strict mode: a non-numeric field, a wrong number of fields, a count outside int16,
-        a truncated last line, a repeated or decreasing timestamp that is not a counter wrap.
+        Strict mode: a non-numeric field, a number that overflows float64 (also on conversion
+        to SI), a wrong number of fields, a count outside int16, a truncated last line, a
+        repeated or decreasing timestamp that is not a counter wrap, a forward jump no gap of
+        the clock can make (over the counter's range or :data:`~imulib.sampling.JUMP_FACTOR`
+        times the record's span). Always: a line over
+        :data:`~imulib.inputs.MAX_LINE_BYTES`; a compressed, UTF-16 or other binary file.
     ValueError
         No ``rate_hz`` for a log without timestamps, or one that contradicts the timestamps;
-        unknown format; no data lines.
+        unknown format; no data lines; a FIFO, device or socket.
 
     Notes
     -----
