@@ -352,7 +352,7 @@ class _Scan:
         Only a chunk of ASCII lines without a comment character, every line a data line with
         the right fields and values the line parser would accept, takes this path; anything
         else goes to the line parser, which names the line. Both accept exactly the same text
-        (tests/test_parsers_agree.py feeds the same lines to both).
+        (tests/test_reader_reliability.py feeds the same lines to both).
         """
         data = b"".join(chunk)
         if not data.isascii() or (self.comment and self.comment_bytes in data):
