@@ -322,7 +322,12 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
         if t[i] <= last:
             bad.append((int(line[i]), "t_s", f"timestamp {t[i]:g} s not after {last:g} s"))
             keep[i] = False
-        elif last > -np.inf and t[i] - last > jump:
+        elif (
+            last > -np.inf
+            and t[i] - last > jump
+            and (strict or (i + 1 < t.size and 0 < t[i + 1] - last <= jump))
+        ):  # lenient: a lone sample out of sequence is dropped; a clock that carries on from
+            # there is kept, and the sampling reports the gap
             bad.append((int(line[i]), "t_s", (
                 f"timestamp {t[i]:.6g} s jumps ahead by {t[i] - last:.6g} s, more than "
                 f"{JUMP_FACTOR:g} times the {t.size} samples' span: not a gap of this "

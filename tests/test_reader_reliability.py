@@ -367,6 +367,25 @@ def test_class10_a_jump_of_a_million_record_spans_is_an_error(tmp_path):
     assert len(read_log(q, "columns", columns=["t_s", "az_mps2"]).attrs["gaps"]) == 1
 
 
+def test_class10_robot_mat_jumps(tmp_path):
+    mat = _robot_variables()  # MPU9150 path 1: 3352 samples, ~10 ms apart
+    mat["MATLABtime"][0, 101] += 1e12  # sample 101 alone: out of sequence
+    p = tmp_path / "spike.mat"
+    savemat(p, mat)
+    with pytest.raises(LogFormatError, match="not a gap of this clock") as err:
+        read_log(p, "robot-mat", sensor="MPU9150")
+    assert (err.value.line, err.value.field) == (101, "t_s")
+    df = read_log(p, "robot-mat", sensor="MPU9150", strict=False)
+    assert [s["line"] for s in df.attrs["skipped"]] == [101] and len(df) == 3351
+    mat = _robot_variables()
+    mat["MATLABtime"][0, 101:] += 1e12  # from sample 101 on: the clock carries on from there
+    savemat(p, mat)
+    df = read_log(p, "robot-mat", sensor="MPU9150", strict=False)
+    assert df.attrs["skipped"] == [] and len(df) == 3352
+    (gap,) = [g for g in df.attrs["gaps"] if g["line"] == 101]  # reported with its length
+    assert gap["dt_s"] == pytest.approx(1e12, rel=1e-6)
+
+
 def test_class10_resampling_is_bounded_before_allocating(tmp_path):
     # 10^12 s at 100 Hz would be 10^14 samples (728 TiB): refused, at once.
     with pytest.raises(ValueError, match="over 10 times the record's own"):
