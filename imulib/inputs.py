@@ -147,12 +147,15 @@ def line_chunks(fh, path, chunk_bytes: int, max_line: int = MAX_LINE_BYTES):
             return
         lines = io.BytesIO(tail + block).readlines()
         tail = lines.pop() if not lines[-1].endswith(b"\n") else b""
-        if len(tail) > max_line:
-            _too_long(path, number + len(lines) + 1, max_line)
-        longest = max(map(len, lines), default=0)
-        if longest > max_line:
-            k = next(k for k, line in enumerate(lines) if len(line) == longest)
+        if max(map(len, lines), default=0) > max_line:  # the lines before it are read first
+            k = next(k for k, line in enumerate(lines) if len(line) > max_line)
+            if k:
+                yield lines[:k]
             _too_long(path, number + k + 1, max_line)
+        if len(tail) > max_line:
+            if lines:
+                yield lines
+            _too_long(path, number + len(lines) + 1, max_line)
         number += len(lines)
         if lines:
             yield lines

@@ -234,6 +234,14 @@ def test_class7_line_length_is_bounded_and_quotes_are_cut(tmp_path):
         read_log(p, "pololu", rate_hz=10, strict=False)  # not skippable: not a log line
     assert (err.value.line, err.value.field) == (2, "line")
     assert f"longer than {MAX_LINE_BYTES} bytes" in err.value.reason and len(str(err.value)) < 300
+    # An error on an earlier line of the same chunk is the one reported (lines in order).
+    q = write(tmp_path, "A: 1 x 3 M: 4 5 6\n" + "9" * 100_000 + "\n" + "9" * 70_000 + "\n", "e.txt")
+    with pytest.raises(LogFormatError) as err:
+        read_log(q, "pololu", rate_hz=10)
+    assert (err.value.line, err.value.field) == (1, "ay")
+    with pytest.raises(LogFormatError) as err:
+        read_log(q, "pololu", rate_hz=10, strict=False)
+    assert (err.value.line, err.value.field) == (2, "line")
     # A long field within the line limit is quoted cut to 80 characters plus "…".
     q = write(tmp_path, "A: 1 2 " + "x" * 30_000 + " M: 4 5 6\n", "q.txt")
     with pytest.raises(LogFormatError) as err:
