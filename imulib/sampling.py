@@ -35,6 +35,9 @@ __all__ = [
     "GAP_FACTOR",
     "JITTER_RTOL",
     "RATE_RANGE_HZ",
+    "resample_uniform",
+    "JUMP_FACTOR",
+    "RESAMPLE_FACTOR",
 ]
 
 #: An interval longer than this many nominal intervals is a gap.
@@ -255,7 +258,8 @@ def describe_sampling(
     ]
     min_dt, max_dt = (float(dt.min()), float(dt.max())) if dt.size else (nominal, nominal)
     dev = np.abs(np.subtract(dt, nominal, out=dt), out=dt)  # dt's own buffer: one copy at most
-    dev[dev <= 8 * np.finfo(float).eps * np.abs(t).max()] = 0.0  # float rounding of t, not jitter
+    # float rounding of t, not jitter (t is non-decreasing: its largest |t| is at an end)
+    dev[dev <= 8 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))] = 0.0
     if n_regular:
         jitter = float(dev.max(where=regular, initial=0.0))
         jitter_rms = float(np.sqrt(np.square(dev, out=dev).sum(where=regular) / n_regular))
@@ -392,3 +396,41 @@ def check_rate_agreement(dt_s, rate_hz: float, resolution_s: float = 0.0, *, mea
             f"intervals would be gaps at {rate_hz:g} Hz); the timestamps are the data, so "
             "leave rate_hz out (or fix it)"
         )
+
+
+#: A forward jump longer than this many times the span the record's samples cover (N nominal
+#: intervals) cannot be a gap of that recording: the reader refuses it in strict mode.
+JUMP_FACTOR = 1e6
+
+#: :func:`resample_uniform` refuses a grid of more than this many times the record's samples.
+RESAMPLE_FACTOR = 10
+
+
+def resample_uniform(t, x, rate_hz: float, *, max_factor: float = RESAMPLE_FACTOR):
+    """``x`` linearly interpolated onto a uniform grid at ``rate_hz`` from ``t[0]`` to ``t[-1]``.
+
+    The grid's size is checked before anything is allocated: more than ``max_factor`` times
+    the record's own samples (gaps longer than the data, or a rate far above the samples')
+    raises instead of asking for terabytes.
+
+    Returns
+    -------
+    numpy.ndarray
+        The resampled values (the grid is ``t[0] + k / rate_hz``).
+
+    Raises
+    ------
+    ValueError
+        A grid over ``max_factor × len(t)`` samples.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    count = float(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1  # a float: never overflows
+    if not count <= max_factor * t.size:
+        raise ValueError(
+            f"resampling {t.size} samples over {t[-1] - t[0]:.6g} s at {rate_hz:.9g} Hz needs a "
+            f"grid of {count:.4g} samples ({count * 8 / 2**30:.4g} GiB), over {max_factor:g} "
+            "times the record's own: its gaps are longer than its data; analyse the longest "
+            "segment instead"
+        )
+    grid = t[0] + np.arange(int(count)) / rate_hz
+    return np.interp(grid, t, x)
