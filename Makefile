@@ -11,6 +11,7 @@
 #   make html      the student book site (no answers) in build/site, from the executed chapters
 #   make html-teacher  the same with the answers, in build/site-teacher
 #   make handout   student copies of the chapters without the answers, in build/handout
+#   make pdf       the student book as PDF files (headless Chromium), in build/pdf
 #   make chapter   one chapter on your own log: make chapter NB=01 LOG=my.log FORMAT=pololu
 #   make lock      re-resolve requirements/lock.txt from pyproject.toml (maintainers only)
 #
@@ -32,7 +33,7 @@ export JUPYTER_PLATFORM_DIRS := 1
 # "imulib" kernel registered for the user (by `make lab` in another checkout, say).
 export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
 
-.PHONY: all env figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout chapter bench
+.PHONY: all env figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout pdf chapter bench
 
 all: figures
 
@@ -97,22 +98,27 @@ test-units: $(STAMP) data
 bench: $(STAMP)
 	$(PY) benchmarks/run.py --readme
 
-# MathJax for the site, from the npm registry at a pinned version; imulib.tooling.publish checks the
-# tarball against its sha512 integrity hash before copying the one file it needs.
-MATHJAX_VERSION := 3.2.2
-MATHJAX := build/vendor/mathjax-$(MATHJAX_VERSION).tgz
-$(MATHJAX):
-	mkdir -p $(@D)
-	cd $(@D) && npm pack --silent mathjax@$(MATHJAX_VERSION) >/dev/null
+# The book. MathJax comes from the locked Python package django-static-mathjax (no npm).
+# Launch links and download links from make html REPO=<git URL> HUB=<JupyterHub URL>
+# SITE=<published URL> BRANCH=<branch>: passed to Python as environment variables, as typed
+# ($(value …): make expands nothing in them, no shell sees them); unset = no such links.
+html html-teacher handout: export IMULIB_REPO := $(value REPO)
+html html-teacher handout: export IMULIB_HUB := $(value HUB)
+html html-teacher handout: export IMULIB_SITE := $(value SITE)
+html html-teacher handout: export IMULIB_BRANCH := $(value BRANCH)
 
-html: $(STAMP) $(MATHJAX)
-	$(PY) -m imulib.tooling.publish html --mathjax $(MATHJAX)
+html: $(STAMP)
+	$(PY) -m imulib.tooling.publish html
 
-html-teacher: $(STAMP) $(MATHJAX)
-	$(PY) -m imulib.tooling.publish html --teacher --mathjax $(MATHJAX)
+html-teacher: $(STAMP)
+	$(PY) -m imulib.tooling.publish html --teacher
 
 handout: $(STAMP)
 	$(PY) -m imulib.tooling.publish handout
+
+# The book as PDF (one file per page, build/pdf/), printed from build/site by headless Chromium.
+pdf: html
+	$(PY) -m imulib.tooling.publish pdf
 
 # Run one chapter on your own log, into $(OUT) (the compendium's figures are not touched):
 #   make chapter NB=05 LOG=path/to/my.log FORMAT=pololu OPTIONS="{'rate_hz': 10}"

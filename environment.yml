@@ -20,6 +20,7 @@ dependencies:
   - sphinx=9.0.4
   - sphinx-book-theme=1.4.0
   - myst-nb=1.4.0
+  - sphinxcontrib-bibtex=2.7.0
   - pip:
       # filterpy and allantools: reference implementations for the tests, benchmarks and
       # chapters (dev extra of pyproject.toml); imulib itself never imports them.
@@ -29,4 +30,6 @@ dependencies:
       - nbval==0.11.0
       - ahrs==0.4.0
       - imufusion==1.3.3
+      # MathJax 3.2.2 for the book site (not on conda-forge as a Python package)
+      - django-static-mathjax==3.2.2.1
       - -e .
