@@ -381,6 +381,19 @@ def test_figure_references_leave_code_maths_links_and_headings_alone():
     )
 
 
+def test_citations_go_after_the_first_mention_in_the_prose():
+    cells = [
+        nbformat.v4.new_markdown_cell("# LSM303D\n`LSM303D`, $LSM303D$, [LSM303D](x.md)"),
+        nbformat.v4.new_markdown_cell("The LSM303D, the LSM303D; IEEE Std 952/1293; Pınar 2017."),
+    ]
+    publish._cite(cells)
+    assert cells[0].source == "# LSM303D\n`LSM303D`, $LSM303D$, [LSM303D](x.md)"
+    assert cells[1].source == (
+        "The LSM303D {cite:p}`lsm303d`, the LSM303D; IEEE Std 952/1293 {cite:p}`ieee952,ieee1293`;"
+        " Pınar 2017 {cite:p}`pinar2017`."
+    )
+
+
 def test_every_chapter_cites_the_bibliography_and_every_source_is_cited(site):
     bibliography = (site / "bibliography.html").read_text(encoding="utf-8")
     entries = re.findall(r"^@\w+\{(\w+),", (ROOT / "docs/references.bib").read_text(), re.M)
@@ -464,8 +477,8 @@ def test_downloaded_chapter_is_the_chapter_with_its_links_made_to_work_outside(s
 
 @needs_chromium
 def test_make_pdf_prints_the_pages_offline(site, tmp_path):
-    written = publish.build_pdf(site, tmp_path / "pdf", pages=["index", "05-allan"])
-    assert [p.name for p in written] == ["00-index.pdf", "01-05-allan.pdf"]
+    written = publish.build_pdf(site, tmp_path / "pdf", pages=["index", "01-sensor"])
+    assert [p.name for p in written] == ["00-index.pdf", "01-01-sensor.pdf"]
     for pdf in written:
         data = pdf.read_bytes()
         pages = len(re.findall(rb"/Type\s*/Page\b", data))

@@ -361,14 +361,14 @@ def _in_prose(pattern: str, markdown: str, replace, limit: int | None = None) ->
 #: Sources the chapters rely on (``docs/references.bib`` keys) and how the text names them: the
 #: first mention in a chapter's prose gets the citation.
 CITATIONS = (
-    ("pinar2017", r"Pınar,? \(?2017\)?"),
+    ("pinar2017", r"Pınar,? 2017"),
     ("ieee952,ieee1293", r"IEEE Std\.? 952/1293"),
     ("ieee952", r"IEEE (?:Std\.? )?952(?!/)"),
     ("ieee1293", r"IEEE (?:Std\.? )?1293"),
     ("riley2008", r"(?:NIST )?SP 1065"),
-    ("greenhall2003", r"Greenhall(?: (?:&|and) Riley)?(?: \(?2003\)?)?"),
+    ("greenhall2003", r"Greenhall(?: (?:&|and) Riley)?(?: 2003)?"),
     ("barshalom2001", r"Bar-Shalom(?: et al\.?)?(?: \(?2001)?"),
-    ("rasteiro2015", r"Rasteiro et al\.? \(?2015\)?"),
+    ("rasteiro2015", r"Rasteiro et al\.? 2015"),
     ("labbe", r"\bfilterpy\b"),
     ("lsm303d", r"\bLSM303D\b"),
     ("l3gd20h", r"\bL3GD20H\b"),
