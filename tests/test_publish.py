@@ -12,6 +12,7 @@ every chapter page the how-to-run box, numbered captions, a citation, the commit
 settings grids.
 """
 
+import datetime
 import functools
 import html.parser
 import http.server
@@ -441,9 +442,10 @@ def test_run_box_and_launch_links_only_where_configured(sites):
 def test_version_commit_and_date_on_every_page(sites):
     commit = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT,
                             capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-    epoch = subprocess.run(["git", "log", "-1", "--format=%cs"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-    for edition, date in (("student", EPOCH_DATE), ("teacher", epoch)):
+    when = subprocess.run(["git", "log", "-1", "--format=%ct"], cwd=ROOT,
+                          capture_output=True, text=True, check=True).stdout  # fmt: skip
+    committed = datetime.datetime.fromtimestamp(int(when), datetime.UTC).date().isoformat()
+    for edition, date in (("student", EPOCH_DATE), ("teacher", committed)):
         for page in sorted(sites[edition].glob("*.html")):
             if page.name in ("search.html", "genindex.html"):
                 continue
@@ -453,6 +455,12 @@ def test_version_commit_and_date_on_every_page(sites):
             assert found, f"{edition} {page.name}"
             assert found[1] == version("imulib") and found[2].startswith(commit)
             assert found[3] == date, f"{edition} {page.name}: {found[3]}"
+
+
+def test_a_source_date_epoch_that_is_not_a_number_is_refused(monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
+    with pytest.raises(ValueError, match="SOURCE_DATE_EPOCH"):
+        publish.build_info()
 
 
 def test_downloaded_chapter_is_the_chapter_with_its_links_made_to_work_outside(sites):
