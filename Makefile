@@ -11,7 +11,7 @@
 #   make html      the student book site (no answers) in build/site, from the executed chapters
 #   make html-teacher  the same with the answers, in build/site-teacher
 #   make handout   student copies of the chapters without the answers, in build/handout
-#   make pdf       the student book as PDF files (headless Chromium), in build/pdf
+#   make pdf       the student book as one PDF (headless Chromium), build/pdf/book.pdf
 #   make chapter   one chapter on your own log: make chapter NB=01 LOG=my.log FORMAT=pololu
 #   make lock      re-resolve requirements/lock.txt from pyproject.toml (maintainers only)
 #
@@ -116,7 +116,7 @@ html-teacher: $(STAMP)
 handout: $(STAMP)
 	$(PY) -m imulib.tooling.publish handout
 
-# The book as PDF (one file per page, build/pdf/), printed from build/site by headless Chromium.
+# The book as one PDF, build/pdf/book.pdf, printed from build/site by headless Chromium.
 pdf: html
 	$(PY) -m imulib.tooling.publish pdf
 

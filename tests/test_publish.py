@@ -483,14 +483,22 @@ def test_downloaded_chapter_is_the_chapter_with_its_links_made_to_work_outside(s
                 assert f"]({REPO}/blob/main/README.md#glossary)" in text
 
 
+def test_the_book_page_for_the_pdf_holds_every_page_from_a_new_sheet(site):
+    book = publish._book_page(site, publish.BOOK_PAGES)
+    assert book.count("<article") == 1 and "mathjax/tex-svg-full.js" in book
+    assert book.count('<section style="break-before: page">') == len(publish.BOOK_PAGES)
+    for stem, title in _chapter_titles().items():
+        assert html.escape(title, quote=False).split(":")[0] in book, stem
+    assert 'class="bibtex-citation"' in book and "imulib-knob-grid" in book
+
+
 @needs_chromium
-def test_make_pdf_prints_the_pages_offline(site, tmp_path):
-    written = publish.build_pdf(site, tmp_path / "pdf", pages=["index", "01-sensor"])
-    assert [p.name for p in written] == ["00-index.pdf", "01-01-sensor.pdf"]
-    for pdf in written:
-        data = pdf.read_bytes()
-        pages = len(re.findall(rb"/Type\s*/Page\b", data))
-        assert data.startswith(b"%PDF-") and pages >= 2, (pdf.name, pages)
+def test_make_pdf_prints_the_book_offline(site, tmp_path):
+    pdf = publish.build_pdf(site, tmp_path / "book.pdf", pages=["index", "01-sensor"])
+    data = pdf.read_bytes()
+    pages = len(re.findall(rb"/Type\s*/Page\b", data))
+    assert data.startswith(b"%PDF-") and pages >= 20, pages  # measured: 14 + 12 pages apart
+    assert not (site / ".book-print.html").exists()
 
 
 # --- what a reader sees: headless Chromium, network off -----------------------------------

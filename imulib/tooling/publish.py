@@ -28,7 +28,7 @@ Command line::
     python -m imulib.tooling.publish html [--teacher] [--out DIR] [--repo URL] [--hub URL]
                                           [--site URL] [--branch main]
     python -m imulib.tooling.publish handout [--out build/handout] [--repo URL] [--site URL]
-    python -m imulib.tooling.publish pdf [--site-dir build/site] [--out build/pdf]
+    python -m imulib.tooling.publish pdf [--site-dir build/site] [--out build/pdf/book.pdf]
 
 The URLs default to the environment variables ``IMULIB_REPO``, ``IMULIB_HUB`` and ``IMULIB_SITE``
 (the Makefile exports ``REPO``, ``HUB`` and ``SITE`` as those, never through a shell).
@@ -844,17 +844,39 @@ def build_site(
 
 #: The pages of the book's PDF, in order (``make pdf``).
 BOOK_PAGES = ("index", *(p.stem for p in chapters()), "glossary", "errata", "bibliography")
+_ARTICLE = re.compile(r'(<article class="bd-article">)(.*?)(</article>)', re.S)
+
+
+def _book_page(site: Path, pages) -> str:
+    """One HTML page holding the articles of ``pages`` of the built ``site``, each from a new
+    sheet, in the frame (styles, MathJax) of the first of them that typesets maths."""
+    articles, frame = [], None
+    for name in pages:
+        text = (site / f"{name}.html").read_text(encoding="utf-8")
+        match = _ARTICLE.search(text)
+        if match is None:
+            raise ValueError(f"{site / name}.html: no <article> (not a page of the book site)")
+        articles.append(f'<section style="break-before: page">{match[2]}</section>')
+        if frame is None and "mathjax/" in text:  # Sphinx loads MathJax on pages with maths
+            frame = text
+    frame = frame or (site / "index.html").read_text(encoding="utf-8")
+    # the theme prints one page's title above it and hides its first h1: here every chapter's
+    # own title stays, and no page's title is printed over the book
+    style = (
+        "<style>@media print { .bd-article h1:first-of-type { display: block !important; }"
+        " #jb-print-docs-body { display: none !important; } }</style></head>"
+    )
+    frame = frame.replace("</head>", style, 1)
+    return _ARTICLE.sub(lambda m: m[1] + "\n".join(articles) + m[3], frame, count=1)
 
 
 def build_pdf(
     site: Path = ROOT / "build" / "site", out: Path | None = None, pages=BOOK_PAGES
-) -> list[Path]:
-    """The book as PDF: every page of the built ``site`` printed by headless Chromium, offline
-    (every host but none goes to a dead proxy), one PDF per page, numbered in book order.
+) -> Path:
+    """The book as one PDF: the ``pages`` of the built ``site`` put one after the other into a
+    single page and printed by headless Chromium, offline (every host goes to a dead proxy).
 
-    No PDF merger is among the project's dependencies, so the pages stay separate files
-    (``00-index.pdf``, ``01-01-sensor.pdf``, …, numbered in the order of ``pages``); ``out``
-    defaults to ``build/pdf``.
+    ``out`` defaults to ``build/pdf/book.pdf``.
     """
     import tempfile
 
@@ -864,25 +886,23 @@ def build_pdf(
     site = Path(site)
     if not (site / "index.html").exists():
         raise FileNotFoundError(f"{site}/index.html: build the site first (make html)")
-    out = Path(out) if out is not None else ROOT / "build" / "pdf"
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
-    written = []
-    with tempfile.TemporaryDirectory() as profile:
-        for number, name in enumerate(pages):
-            page = site / f"{name}.html"
-            target = out / f"{number:02d}-{name}.pdf"
+    out = Path(out) if out is not None else ROOT / "build" / "pdf" / "book.pdf"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    book = site / ".book-print.html"  # beside the pages, so that their relative links hold
+    book.write_text(_book_page(site, pages), encoding="utf-8")
+    try:
+        with tempfile.TemporaryDirectory() as profile:
             subprocess.run(
                 [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", f"--user-data-dir={profile}", "--proxy-server=127.0.0.1:9",
-                 "--run-all-compositor-stages-before-draw", "--virtual-time-budget=60000",
-                 "--no-pdf-header-footer", f"--print-to-pdf={target}", page.resolve().as_uri()],
-                capture_output=True, check=True, timeout=600,
+                 "--run-all-compositor-stages-before-draw", "--virtual-time-budget=180000",
+                 "--no-pdf-header-footer", f"--print-to-pdf={out}", book.resolve().as_uri()],
+                capture_output=True, check=True, timeout=900,
             )  # fmt: skip
-            written.append(target)
-    return written
+    finally:
+        book.unlink()
+    return out
 
 
 def _main(argv=None) -> int:
@@ -899,7 +919,7 @@ def _main(argv=None) -> int:
     if args.what == "html":
         written = [build_site(args.out, teacher=args.teacher, mathjax=args.mathjax, where=where)]
     elif args.what == "pdf":
-        written = build_pdf(*(args.site_dir,) if args.site_dir else (), out=args.out)
+        written = [build_pdf(*(args.site_dir,) if args.site_dir else (), out=args.out)]
     else:
         written = make_handout(args.out or ROOT / "build" / "handout", where=where)
     for path in written:
