@@ -57,6 +57,7 @@ def _path_without_node(where: Path) -> str:
 
 @pytest.fixture(scope="module")
 def sites(tmp_path_factory):
+    """Both editions, built once for the module by the command line, npm and node off PATH."""
     out = tmp_path_factory.mktemp("sites")
     env = {k: v for k, v in os.environ.items() if not k.startswith(("IMULIB_", "SOURCE_DATE"))}
     env["PATH"] = _path_without_node(out / "bin")
@@ -64,23 +65,16 @@ def sites(tmp_path_factory):
         "student": (["--repo", REPO, "--hub", HUB], {"SOURCE_DATE_EPOCH": EPOCH}),
         "teacher": (["--teacher"], {}),
     }
-    builds = {
+    command = [sys.executable, "-m", "imulib.tooling.publish", "html", "--out"]
+    builds = {  # side by side: the machine's two cores
         edition: subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "imulib.tooling.publish",
-                "html",
-                "--out",
-                str(out / edition),
-                *args,
-            ],
+            [*command, str(out / edition), *args],
             cwd=ROOT,
             env=env | more,
+            text=True,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
-            text=True,
-        )  # fmt: skip
+        )
         for edition, (args, more) in told.items()
     }
     for edition, build in builds.items():
