@@ -67,7 +67,10 @@ TARGETS = {
     "PY": "test",
     "KERNEL": "nbval",
     "NOTEBOOKS": "figures",
-    "MATHJAX_VERSION": "html",
+    "REPO": "html",
+    "HUB": "html",
+    "SITE": "html",
+    "BRANCH": "handout",
     "JUPYTER_PATH": "figures",
 }
 
