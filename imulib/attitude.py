@@ -67,6 +67,9 @@ __all__ = [
     "quat_from_accel",
     "tilt_error",
     "skew",
+    "heading_model",
+    "heading_update",
+    "field_is_undisturbed",
 ]
 
 
@@ -171,6 +174,14 @@ class AttitudeResult:
     accel_gated : ndarray of bool, shape (N,), optional
         Samples whose accelerometer update the gate skipped (``accel_gate_deg``); None when the
         result was built without one.
+    q_prior, P_prior, F : ndarray, shapes (N, 4), (N, n, n), (N, n, n), optional
+        With ``keep_prior=True``: each sample's predicted orientation and covariance (before
+        its updates) and the transition from the previous sample (index 0: the initial state,
+        F = I), for :func:`imulib.smoothing.smooth_attitude`. None otherwise.
+    mag_used : ndarray of bool, shape (N,), optional
+        With a magnetometer: the samples whose heading update was made (not gated out).
+    mag_nis : ndarray, shape (N,), optional
+        NIS of each heading update (1 degree of freedom); NaN where none was made.
     """
 
     t_s: np.ndarray
@@ -182,6 +193,11 @@ class AttitudeResult:
     accel_scale: np.ndarray
     g: float = STANDARD_GRAVITY_MPS2
     accel_gated: np.ndarray | None = None
+    q_prior: np.ndarray | None = None
+    P_prior: np.ndarray | None = None
+    F: np.ndarray | None = None
+    mag_used: np.ndarray | None = None
+    mag_nis: np.ndarray | None = None
 
     def _nav_cov(self, block: slice) -> np.ndarray:
         """(N, 3, 3) covariance of a sensor-frame block of the error state, in the nav frame."""
@@ -316,10 +332,57 @@ def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
     return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M, P, float(nu @ S_inv @ nu)
 
 
+def heading_model(q, mag):
+    """Heading innovation geometry of a magnetometer sample (module docstring).
+
+    With m_n = R(q) m the field in navigation axes, its horizontal angle α = atan2(m_n,y,
+    m_n,x) is the measurement. A rotation error δθ (sensor frame, q_true = q ⊗ Exp(δθ)) changes
+    α₀ − α by H δθ, H = h R(q), h = [−m_z m_x / B_h², −m_z m_y / B_h², 1] (B_h² = m_x² + m_y²,
+    navigation components): the heading error, and the tilt error's leak of the vertical field
+    into the horizontal. Returns α (rad) and H (3,).
+    """
+    R = _rotmat(q)
+    m = R @ mag
+    bh2 = m[0] * m[0] + m[1] * m[1]
+    h = np.array([-m[2] * m[0] / bh2, -m[2] * m[1] / bh2, 1.0])
+    return math.atan2(m[1], m[0]), h @ R
+
+
+def heading_update(q, b, beta, M, P, mag, alpha0, heading_var):
+    """One magnetometer heading update (scalar, Joseph form); returns q, b, β, M, P, NIS."""
+    alpha, H_theta = heading_model(q, mag)
+    nu = (alpha0 - alpha + math.pi) % (2 * math.pi) - math.pi
+    ph = P[:, :3] @ H_theta
+    s = H_theta @ ph[:3] + heading_var
+    K = ph / s
+    dx = K * nu
+    q = _qmul(q, _qexp(dx[:3]))
+    IKH = np.eye(P.shape[0])
+    IKH[:, :3] -= np.outer(K, H_theta)
+    P = IKH @ P @ IKH.T + heading_var * np.outer(K, K)
+    if M is not None:
+        M = M + dx[9:].reshape(3, 3)
+    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M, P, nu * nu / s
+
+
+def field_is_undisturbed(q, mag, reference, norm_tol, dip_tol):
+    """The magnetic-disturbance gate: |m| and the dip angle against their calibrated values.
+
+    ``reference`` = (norm, dip rad) of the calibrated field (:func:`imulib.magnetometer.
+    reference_field`); the dip is the angle of m below the horizontal of the filter's attitude,
+    asin(−up·m/|m|) (up = R(q)ᵀ e_z in sensor axes). True when |m| is within the relative
+    ``norm_tol`` of the norm and the dip within ``dip_tol`` (rad) of the reference.
+    """
+    norm = math.sqrt(mag @ mag)
+    dip = math.asin(max(-1.0, min(1.0, -(_rotmat(q)[2] @ mag) / norm)))
+    return abs(norm / reference[0] - 1.0) <= norm_tol and abs(dip - reference[1]) <= dip_tol
+
+
 def attitude_ekf(
     t_s,
     gyro_rads,
     accel_mps2,
+    mag=None,
     *,
     gyro_noise: float = 0.04,
     bias_walk: float = 1e-4,
@@ -332,6 +395,11 @@ def attitude_ekf(
     accel_scale_std: float = 0.0,
     gyro_scale_std: float = 0.0,
     accel_gate_deg: float = 0.0,
+    mag_heading_std: float = np.deg2rad(5.0),
+    mag_reference=None,
+    mag_norm_tol: float = 0.05,
+    mag_dip_tol: float = np.deg2rad(3.0),
+    keep_prior: bool = False,
     q0=None,
     init_samples: int = 10,
     g: float = STANDARD_GRAVITY_MPS2,
@@ -346,6 +414,11 @@ def attitude_ekf(
         Angular rate, rad/s, sensor axes.
     accel_mps2 : (N, 3) array_like
         Specific force, m/s², sensor axes.
+    mag : (N, 3) array_like, optional
+        Calibrated magnetic field (hard and soft iron removed, :mod:`imulib.magnetometer`),
+        sensor axes, any unit. Its horizontal direction is a heading measurement
+        (:func:`heading_update`), taken relative to its direction over the first
+        ``init_samples``, so the navigation frame keeps the sensor's initial heading.
     gyro_noise : float
         Gyro white noise σ_g, rad/s/√Hz (angle random walk).
     bias_walk : float
@@ -376,6 +449,16 @@ def attitude_ekf(
         degrees, from the predicted one h (the sample's gyro is still used). 0 (the default):
         no gate. The skipped samples are listed in ``accel_gated``. Without a timeout a gate
         locks the accelerometer out after an attitude error larger than itself.
+    mag_heading_std : float
+        σ of one heading measurement from the magnetometer, rad.
+    mag_reference : (float, float), optional
+        Calibrated field norm (the unit of ``mag``) and dip angle (rad) for the disturbance
+        gate (:func:`field_is_undisturbed`); None: every heading measurement is used.
+    mag_norm_tol, mag_dip_tol : float
+        The gate's relative norm tolerance and dip tolerance (rad).
+    keep_prior : bool
+        Keep each sample's prediction and transition (for :func:`imulib.smoothing.
+        smooth_attitude`; three times the memory of ``P``).
     q0 : (4,) array_like, optional
         Initial orientation; default from the mean of the first ``init_samples``
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
@@ -410,19 +493,41 @@ def attitude_ekf(
     P[6:9, 6:9] = np.eye(3) * accel_bias0_std**2
     P[9:, 9:] = np.eye(n_states - 9) * accel_scale_std**2
     gate_cos = math.cos(math.radians(accel_gate_deg)) if accel_gate_deg > 0 else None
+    if mag is not None:
+        mag = np.asarray(mag, float)
+        if mag.shape != (n, 3) or not np.isfinite(mag).all():
+            raise ValueError(f"mag must be finite and ({n}, 3), got {mag.shape}")
+        alpha0 = heading_model(q, mag[:init_samples].mean(axis=0))[0]
+        mag_used, mag_nis = np.zeros(n, bool), np.full(n, np.nan)
     qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
     Ms = np.zeros((n, 3, 3))
     Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
+    if keep_prior:
+        q_prior, P_prior, Fs = np.empty((n, 4)), np.empty_like(Ps), np.empty_like(Ps)
+        q_prior[0], P_prior[0], Fs[0] = q, P, np.eye(n_states)
     for k in range(n):
         if k:  # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
             dt = t[k] - t[k - 1]
-            q, b, P, _, _ = propagate(
+            q, b, P, F, _ = propagate(
                 q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
             )
+            if keep_prior:
+                q_prior[k], P_prior[k], Fs[k] = q, P, F
         q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g, gate_cos)
+        if mag is not None and (
+            mag_reference is None
+            or field_is_undisturbed(q, mag[k], mag_reference, mag_norm_tol, mag_dip_tol)
+        ):
+            q, b, beta, M, P, mag_nis[k] = heading_update(
+                q, b, beta, M, P, mag[k], alpha0, mag_heading_std**2
+            )
+            mag_used[k] = True
         qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
         if M is not None:
             Ms[k] = M
+    extra = {"q_prior": q_prior, "P_prior": P_prior, "F": Fs} if keep_prior else {}
+    if mag is not None:
+        extra |= {"mag_used": mag_used, "mag_nis": mag_nis}
     return AttitudeResult(
         t_s=t,
         q=qs,
@@ -433,4 +538,5 @@ def attitude_ekf(
         accel_scale=Ms,
         g=g,
         accel_gated=np.isnan(nis),  # inputs are finite, so only a gated update has no NIS
+        **extra,
     )

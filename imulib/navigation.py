@@ -31,6 +31,7 @@ J.-O. Nilsson, J. Rantakokko, "Zero-velocity detection — an algorithm evaluati
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -42,8 +43,8 @@ from .sensors import STANDARD_GRAVITY_MPS2
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "ATTITUDE_DEFAULTS", "nav_acceleration",
     "detect_still", "leaked_gravity_std", "simulate_leaked_gravity", "wiener_position",
-    "wiener_steps", "track", "truth_latency", "truth_in_nav_frame", "truth_ok", "evaluate",
-    "nis_verdict", "track_command",
+    "wiener_steps", "smooth_position", "track", "truth_latency", "truth_in_nav_frame",
+    "truth_ok", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
 
@@ -141,6 +142,13 @@ class PositionResult:
         Samples at which a zero-velocity update was applied.
     nis : (N, 3)
         NIS of the acceleration update per axis (1 degree of freedom).
+    zupt_rejected : (N,) bool, optional
+        Samples the detector called still whose zero-velocity update the gate refused.
+    P : (N, 3, 4, 4), optional
+        Full covariance per axis (with ``keep_prior=True``, as the next three).
+    x_prior, P_prior, F : (N, 3, 4), (N, 3, 4, 4), (N, 1, 4, 4), optional
+        Each sample's prediction and the transition from the previous one (index 0 unused),
+        for :func:`smooth_position`.
     """
 
     t_s: np.ndarray
@@ -148,6 +156,11 @@ class PositionResult:
     std: np.ndarray
     zupt: np.ndarray
     nis: np.ndarray
+    zupt_rejected: np.ndarray | None = None
+    P: np.ndarray | None = None
+    x_prior: np.ndarray | None = None
+    P_prior: np.ndarray | None = None
+    F: np.ndarray | None = None
 
     @property
     def position(self) -> np.ndarray:
@@ -170,6 +183,8 @@ def wiener_position(
     zupt_std: float = 0.005,
     still_accel_std: float = 0.1,
     rest_s: float = 0.5,
+    zupt_gate: float | None = None,
+    keep_prior: bool = False,
 ) -> PositionResult:
     """Per-axis Wiener (constant-acceleration) filter with a leaked-gravity state and ZUPTs.
 
@@ -205,6 +220,13 @@ def wiener_position(
         σ of the zero-velocity (m/s) and zero-acceleration (m/s²) pseudo-measurements.
     rest_s : float
         Length of the rest at the start of the record, s.
+    zupt_gate : float, optional
+        Refuse a still sample's zero-velocity update when the velocity innovation's NIS summed
+        over the axes, Σ v̂²/(P_vv + σ_zupt²), exceeds this (a χ² quantile with as many degrees of
+        freedom as columns): a robot gliding at constant speed looks still to any inertial
+        detector, but the filter's own velocity says otherwise. None: no gate.
+    keep_prior : bool
+        Keep full covariances, predictions and transitions for :func:`smooth_position`.
 
     Returns
     -------
@@ -228,6 +250,10 @@ def wiener_position(
     P[:, 2, 2] = accel_noise**2
     P[:, 3, 3] = leak[0] ** 2
     xs, stds, nis = np.empty((n, m, 4)), np.empty((n, m, 4)), np.empty((n, m))
+    if keep_prior:
+        Ps, x_prior, P_prior = np.empty((n, m, 4, 4)), np.empty((n, m, 4)), np.empty((n, m, 4, 4))
+        x_prior[0], P_prior[0], Fs = x, P, np.tile(np.eye(4), (n, 1, 1, 1))
+    applied, rejected = still.copy(), np.zeros(n, bool)
     F = np.eye(4)
     measure_a, measure_v, measure_acc = np.array([0, 0, 1.0, 1.0]), np.eye(4)[1], np.eye(4)[2]
     r_a = np.full(m, accel_noise**2)
@@ -238,13 +264,39 @@ def wiener_position(
             P = F @ P @ F.T
             P[:, :3, :3] += Q3[k - 1]
             P[:, 3, 3] += _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            if keep_prior:
+                x_prior[k], P_prior[k], Fs[k, 0] = x, P, F
         x, P, nis[k] = _scalar_update(x, P, measure_a, a[k], r_a)
-        if still[k]:
+        if still[k] and zupt_gate is not None and t[k] >= t[0] + rest_s:
+            velocity_nis = float(np.sum(x[:, 1] ** 2 / (P[:, 1, 1] + zupt_std**2)))
+            rejected[k] = velocity_nis > zupt_gate
+            applied[k] = not rejected[k]
+        if applied[k]:
             x, P, _ = _scalar_update(x, P, measure_v, 0.0, zupt_std**2)
             x, P, _ = _scalar_update(x, P, measure_acc, 0.0, still_accel_std**2)
         xs[k] = x
         stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
-    return PositionResult(t_s=t, x=xs, std=stds, zupt=still, nis=nis)
+        if keep_prior:
+            Ps[k] = P
+    extra = {"P": Ps, "x_prior": x_prior, "P_prior": P_prior, "F": Fs} if keep_prior else {}
+    return PositionResult(
+        t_s=t, x=xs, std=stds, zupt=applied, nis=nis, zupt_rejected=rejected, **extra
+    )
+
+
+def smooth_position(pos: PositionResult) -> PositionResult:
+    """Fixed-interval RTS smoother of a :func:`wiener_position` run (``keep_prior=True``).
+
+    Each axis's [p, v, a, ℓ] given the whole record (:func:`imulib.smoothing.rts_smooth`):
+    between two stops the position σ now shrinks towards the second stop as well.
+    """
+    from .smoothing import rts_smooth
+
+    if pos.P is None:
+        raise ValueError("the position run has no stored predictions: run it with keep_prior=True")
+    x, P = rts_smooth(pos.x, pos.P, pos.x_prior, pos.P_prior, pos.F)
+    std = np.sqrt(np.clip(np.diagonal(P, axis1=-2, axis2=-1), 0.0, None))
+    return dataclasses.replace(pos, x=x, std=std, P=P)
 
 
 def _leak_step_var(std_before, std_now, phi):
