@@ -12,6 +12,7 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   RSS is the reported memory; reference: the in-memory :func:`imulib.allan.adev` of the same
   record as float64 (allantools would need several copies of 2 GB).
 
+* ``track-causal-ekf`` / ``track-command``: issue 23's speed goals (:func:`track_cases`).
 * ``decode-pololu-2M`` / ``allan-pololu-2M``: ``imulib decode`` and ``imulib allan`` on a
   2,000,000-line Pololu ``Serial`` log (102 MB, generated once into ``benchmarks/``, not
   committed), each in a child process whose peak RSS is the reported memory (issue 14: bounded
@@ -298,6 +299,60 @@ def pololu_cases():
     return rows
 
 
+def track_cases():
+    """Issue 23's speed goals on a robot record (MPU9150 path 1, 3,352 samples, 30.8 s).
+
+    * ``track-causal-ekf``: the causal attitude EKF of ``imulib track`` (samples/s goal:
+      50,000) against x-io Fusion's AHRS (C, per-sample Δt) on the same samples; max rel diff is
+      the two filters' tilt-RMS difference relative to Fusion's (file clock, tool truth).
+    * ``track-command``: the whole ``imulib track`` (a fresh ``python -m imulib`` process,
+      imports included) against the goal of 1 s.
+    """
+    import imufusion
+
+    import imulib
+    from imulib import attitude, datasets, navigation, scoring
+
+    path = datasets.path("robot-mpu9150-path1")
+    df = imulib.read_log(path, "robot-mat", sensor="MPU9150")
+    t = df["t_s"].to_numpy()
+    w, f = df[navigation._GYRO].to_numpy(), df[navigation._ACCEL].to_numpy()
+    options = navigation.ATTITUDE_DEFAULTS
+    ekf_s, att = best_of(lambda: attitude.attitude_ekf(t, w, f, **options), 3)
+
+    def fusion():  # chapter 6's settings: gain 0.5, acceleration rejection 10°, NWU
+        ahrs = imufusion.Ahrs()
+        settings = imufusion.AhrsSettings()
+        settings.convention, settings.gain = imufusion.CONVENTION_NWU, 0.5
+        settings.gyroscope_range, settings.acceleration_rejection = 2000.0, 10.0
+        settings.rejection_timeout = 500
+        ahrs.set_settings(settings)
+        q = np.empty((t.size, 4))
+        dt = np.diff(t, prepend=t[0] - np.median(np.diff(t)))
+        gyro_dps, accel_g = np.degrees(w), f / 9.80665
+        for k in range(t.size):
+            ahrs.set_sample_period(dt[k])
+            ahrs.update_no_magnetometer(gyro_dps[k], accel_g[k])
+            q[k] = ahrs.get_quaternion()
+        return q
+
+    fusion_s, q_fusion = best_of(fusion, 3)
+    rms = [scoring.tilt_rms_at_shifts(df, q, [0.0])[0] for q in (att.q, q_fusion)]
+    rows = [row("track-causal-ekf", t.size, ekf_s, fusion_s, abs(rms[0] - rms[1]) / rms[1],
+                "x-io Fusion AHRS, per-sample dt", samples_per_s=t.size / ekf_s)]  # fmt: skip
+    out = HERE / "track-bench.csv"
+    argv = [sys.executable, "-m", "imulib", "track", str(path), "--format", "robot-mat",
+            "--sensor", "MPU9150", "--csv", str(out), "--force", "--quiet"]  # fmt: skip
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    out.unlink()
+    rows.append(row("track-command", t.size, min(times), 1.0, 0.0, "goal: 1 s, imports included"))
+    return rows
+
+
 def markdown_table(results) -> str:
     lines = [
         "| case | n | imulib [s] | reference [s] | ratio | max rel diff | peak MB | reference |",
@@ -367,6 +422,7 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     results = kalman_cases((50_000, 882_472), rng) + allan_cases((50_000, 882_472), rng)
     results += pololu_cases()
+    results += track_cases()
     if not args.quick:
         results += month_case()
     machine = f"{platform.machine()}, {platform.python_version()}, numpy {np.__version__}"

@@ -619,16 +619,36 @@ def _cmd_kalman(args):
 
 
 def _cmd_track(args):
-    from . import navigation
+    from . import navigation, track_inputs
 
-    out = _check_outputs(args, [args.file], output=(args.output, FIGURE_FORMATS),
-                         csv=(args.csv, (".csv",)))  # fmt: skip
+    inputs = [args.file, *args.noise_from, *([args.calibration] if args.calibration else [])]
+    out = _check_outputs(args, inputs, output=(args.output, FIGURE_FORMATS),
+                         csv=(args.csv, (".csv",)),
+                         write_calibration=(args.write_calibration, (".json",)))  # fmt: skip
     df = _read_input(args.file, args)
     sampling = _report_input(df, args)
-    summary, table, figure = navigation.track_command(
-        df, plot=out["output"] is not None, title=Path(args.file).name
-    )
+    try:
+        calibration = args.calibration and track_inputs.read_calibration(
+            _input_file(args.calibration)
+        )
+        noise = {}
+        for path in args.noise_from:
+            noise |= track_inputs.noise_from_allan(_input_file(path), sampling.mean_rate_hz)
+        given = {"gyro_noise": args.gyro_noise, "accel_noise": args.accel_noise}
+        noise |= {k: v for k, v in given.items() if v is not None}
+        summary, table, figure = navigation.track_command(
+            df, plot=out["output"] is not None, title=Path(args.file).name,
+            calibration=calibration or None, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
+            zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
+        )  # fmt: skip
+        fitted = out["write_calibration"] and track_inputs.fit_calibration(df, str(args.file))
+    except ValueError as e:
+        raise CliError(f"{args.file}: {e}") from None
     summary["sampling"] = sampling
+    summary["noise"] = noise
+    if fitted:
+        with _atomic(out["write_calibration"]) as tmp:
+            Path(tmp).write_text(fitted.to_json())
     _write_csv(table, out["csv"], index=False)
     if figure is not None:
         _save(figure, out["output"])
@@ -781,12 +801,61 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", help="CSV of the estimates and their standard deviations")
     p.set_defaults(func=_cmd_kalman)
 
-    p = sub.add_parser("track", help="attitude + position tracker (chapter 6) on accel+gyro")
+    # resolve: track's --mag is the heading switch of issue 23's contract, not a sensor name
+    p = sub.add_parser("track", help="attitude + position tracker (chapter 6) on accel+gyro",
+                       conflict_handler="resolve")  # fmt: skip
     p.add_argument("file")
     _add_input_options(p)
     p.add_argument("--csv", required=True, help="CSV of orientation, position and their σ")
     p.add_argument("-o", "--output", help="PNG of tilt σ and position with ±2σ")
-    p.set_defaults(func=_cmd_track)
+    p.add_argument("--smooth", action="store_true", help="fixed-interval (RTS) smoother")
+    p.add_argument(
+        "--mag",
+        dest="use_mag",
+        action="store_true",
+        help="heading from the magnetometer (hard/soft iron, disturbance gate)",
+    )
+    p.add_argument(
+        "--zupt",
+        choices=("auto", "off"),
+        default="auto",
+        help="zero-velocity updates where the sensor is still (default auto)",
+    )
+    p.add_argument(
+        "--zupt-threshold",
+        type=_positive,
+        default=3.0,
+        metavar="T",
+        help="still detector threshold, × the initial rest's noise (default 3)",
+    )
+    p.add_argument(
+        "--zupt-gate",
+        type=_positive,
+        default=16.27,
+        metavar="NIS",
+        help="refuse a ZUPT whose velocity NIS exceeds this (default 16.27)",
+    )
+    p.add_argument("--gyro-noise", type=_positive, metavar="RAD/S/√HZ", help="gyro σ_g")
+    p.add_argument(
+        "--accel-noise",
+        type=_positive,
+        metavar="M/S²",
+        help="accelerometer σ_a per sample as a gravity sensor",
+    )
+    p.add_argument(
+        "--noise-from",
+        action="append",
+        default=[],
+        metavar="ALLAN.json",
+        help="noise density N from imulib allan --json (gyro or accelerometer)",
+    )
+    p.add_argument("--calibration", metavar="FILE.json", help="board calibration to apply")
+    p.add_argument(
+        "--write-calibration",
+        metavar="OUT.json",
+        help="fit a calibration on this record's truth, for the board's other records",
+    )
+    p.set_defaults(func=_cmd_track, mag=None)
 
     p = sub.add_parser("calibrate", help="six-position calibration -> parameter table")
     p.add_argument("files", nargs="+", help="six static logs: +x -x +y -y +z -z (axis up)")
