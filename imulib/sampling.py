@@ -19,6 +19,12 @@ Definitions (intervals ``dt = diff(t_s)``):
   (gaps, otherwise uniform) or ``"irregular"`` (gaps and jitter). A record without timestamps
   is uniform by assumption (``t = slot / rate``), which the verdict says, unless lines were
   dropped in lenient mode (gaps).
+* **bursty**: stamps of arrival, not of sampling (a wireless link delivers samples in
+  packets): the intervals fall into two groups, short ones inside a burst and long ones between
+  bursts (:func:`burst_structure`). The nominal rate is then the mean rate, a gap an interval
+  longer than :data:`GAP_FACTOR` times the long group's 90th percentile, and the verdict
+  ``"bursty"`` reports the two interval groups and the burst length instead of calling every
+  long interval a gap.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Sampling", "describe_sampling", "GAP_FACTOR", "JITTER_RTOL"]
+__all__ = ["Sampling", "describe_sampling", "burst_structure", "GAP_FACTOR", "JITTER_RTOL"]
 
 #: An interval longer than this many nominal intervals is a gap.
 GAP_FACTOR = 1.5
@@ -75,7 +81,9 @@ class Sampling:
         ``{"line", "t_s", "reason"}``: lenient mode's time breaks of unknown length (a clock
         that jumped back and carried on from there); they count as gaps in the verdict.
     verdict : str
-        ``"uniform"``, ``"jitter"``, ``"gaps"`` or ``"irregular"``.
+        ``"uniform"``, ``"jitter"``, ``"gaps"``, ``"irregular"`` or ``"bursty"``.
+    bursts : dict or None
+        For a bursty record, :func:`burst_structure`'s description; None otherwise.
     """
 
     n: int
@@ -93,6 +101,7 @@ class Sampling:
     wraps: list = field(default_factory=list)
     breaks: list = field(default_factory=list)
     verdict: str = "uniform"
+    bursts: dict | None = None
 
     @property
     def uniform(self) -> bool:
@@ -117,6 +126,16 @@ class Sampling:
             )
             if self.resolution_s:
                 head += f" (clock resolution {self.resolution_s * 1e3:.3g} ms)"
+        if self.bursts:
+            b = self.bursts
+            head = (
+                f"sampling: bursty arrival stamps (a wireless link?), {self.n} samples, mean "
+                f"{self.mean_rate_hz:.6g} Hz; intervals in two groups: "
+                f"{100 * b['short_share']:.0f} % around {b['short_median_s'] * 1e3:.3g} ms "
+                f"(inside bursts), the rest around {b['long_median_s'] * 1e3:.3g} ms; "
+                f"{b['bursts']} bursts of {b['mean_burst_samples']:.2f} samples on average "
+                f"({b['burst_rate_hz']:.4g} per s)"
+            )
         if self.gaps:
             longest = max(g["dt_s"] for g in self.gaps)
             lines = ", ".join(str(g["line"]) for g in self.gaps[:5])
@@ -234,6 +253,13 @@ def describe_sampling(
             f"excluded) is {measured * 1e3:.6g} ms, i.e. {1 / measured:.6g} Hz; the timestamps "
             "are the data, so leave rate_hz out (or fix it)"
         )
+    bursts = burst_structure(dt) if timestamped and rate_hz is None and dt.size >= 20 else None
+    if bursts is not None:  # arrival stamps: gaps against the between-burst intervals
+        is_gap = dt > GAP_FACTOR * bursts["long_p90_s"]
+        regular = ~is_gap
+        n_regular = int(regular.sum())
+        nominal = measured = float(dt.sum(where=regular) / n_regular)
+        source = "timestamps (mean rate of bursty stamps)"
     gap_at = np.flatnonzero(is_gap)
     gaps = [
         {
@@ -260,6 +286,8 @@ def describe_sampling(
         (True, False): "gaps",
         (True, True): "irregular",
     }[(bool(gaps or breaks), bool(jittery))]
+    if bursts is not None:
+        verdict = "bursty"
     return Sampling(
         n=n,
         # 9 significant digits: the nominal rate, not the float noise of a mean of intervals
@@ -277,6 +305,7 @@ def describe_sampling(
         wraps=[int(w) for w in wraps],
         breaks=list(breaks),
         verdict=verdict,
+        bursts=bursts,
     )
 
 
@@ -290,3 +319,76 @@ def _resolution(t: np.ndarray) -> float:
         if (np.abs(ticks - np.rint(ticks)) <= slack).all():
             return res
     return 0.0
+
+
+#: Smallest share of intervals in each group, and smallest ratio of the groups' medians, for
+#: bursty stamps: a 150 Hz millis() clock (6 and 7 ms, ratio 1.17) or a few gaps are not bursts.
+_BURST_MIN_SHARE = 0.1
+_BURST_MIN_RATIO = 2.5
+#: Smallest share of the variance of log(dt) between the two groups (Otsu's separability).
+_BURST_MIN_SEPARATION = 0.7
+
+
+def burst_structure(dt_s) -> dict | None:
+    """Recognise bursty arrival stamps in the intervals ``dt_s``; None when they are not.
+
+    The intervals' logarithms are split into two groups at the threshold that maximises the
+    variance between the groups (Otsu 1979). The stamps are bursty when each group holds at
+    least 10 % of the intervals, the long group's median is at least 2.5 times the short one's,
+    and the split explains at least 70 % of the variance of log(dt) (two distinct modes, not one
+    broad one). A burst is a run of samples joined by short intervals.
+
+    Returns
+    -------
+    dict or None
+        ``short_median_s``, ``long_median_s``, ``long_p90_s``, ``threshold_s``,
+        ``short_share`` (of the intervals), ``separation``, ``bursts`` (count),
+        ``mean_burst_samples`` and ``burst_rate_hz`` (bursts per second).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dt = np.tile([0.002, 0.002, 0.012], 200)[:-1]  # 200 packets of three samples, 16 ms apart
+    >>> b = burst_structure(dt)
+    >>> b["bursts"], round(b["mean_burst_samples"], 2), round(b["short_share"], 3)
+    (200, 3.0, 0.668)
+    """
+    dt = np.asarray(dt_s, float)
+    dt = dt[dt > 0]
+    if dt.size < 20:
+        return None
+    x = np.sort(np.log(dt))
+    n = x.size
+    k = np.arange(1, n)  # split after sample k-1: k values low, n-k high
+    csum = np.cumsum(x)
+    mean_lo = csum[:-1] / k
+    mean_hi = (csum[-1] - csum[:-1]) / (n - k)
+    between = k * (n - k) * (mean_lo - mean_hi) ** 2 / n**2
+    total = x.var()
+    if total <= 0:
+        return None
+    i = int(np.argmax(between))
+    threshold = float(np.exp(0.5 * (x[i] + x[i + 1])))
+    short, long_ = dt[dt <= threshold], dt[dt > threshold]
+    share = short.size / dt.size
+    separation = float(between[i] / total)
+    if (
+        min(share, 1 - share) < _BURST_MIN_SHARE
+        or np.median(long_) < _BURST_MIN_RATIO * np.median(short)
+        or separation < _BURST_MIN_SEPARATION
+    ):
+        return None
+    starts = np.asarray(dt_s, float) > threshold  # a long interval starts a new burst
+    bursts = int(starts.sum()) + 1
+    duration = float(np.sum(dt_s))
+    return {
+        "short_median_s": float(np.median(short)),
+        "long_median_s": float(np.median(long_)),
+        "long_p90_s": float(np.percentile(long_, 90)),
+        "threshold_s": threshold,
+        "short_share": float(share),
+        "separation": separation,
+        "bursts": bursts,
+        "mean_burst_samples": (len(dt_s) + 1) / bursts,
+        "burst_rate_hz": bursts / duration if duration > 0 else float("nan"),
+    }
