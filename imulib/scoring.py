@@ -18,7 +18,10 @@ from statistics import NormalDist
 
 import numpy as np
 
-__all__ = ["SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds"]
+__all__ = [
+    "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
+    "leave_one_group_out", "honesty",
+]  # fmt: skip
 
 #: The scoring rules' clock-shift grid, s: −200 … 200 ms in 5 ms steps.
 SHIFT_GRID_S = np.round(np.arange(-200, 201, 5) * 1e-3, 3)
@@ -82,3 +85,49 @@ def chi2_mean_bounds(n: int, dof: int = 1, alpha: float = 0.05) -> tuple[float, 
     z = NormalDist().inv_cdf(1 - alpha / 2)
     c = 2 / (9 * k)
     return (1 - c - z * math.sqrt(c)) ** 3, (1 - c + z * math.sqrt(c)) ** 3
+
+
+def leave_one_group_out(scores: dict, group) -> dict:
+    """Leave-one-group-out choice of a setting: each record gets the setting whose mean score
+    over the *other* groups' records is smallest, and is scored with it.
+
+    Parameters
+    ----------
+    scores : dict
+        ``{record: {setting: score}}`` (smaller is better), every record with the same settings.
+    group : callable
+        ``group(record)`` → its group (for the robot files: the board).
+
+    Returns
+    -------
+    dict
+        ``{record: (setting, held-out score)}``.
+    """
+    records = list(scores)
+    settings = list(scores[records[0]])
+    out = {}
+    for r in records:
+        train = [o for o in records if group(o) != group(r)]
+        if not train:
+            raise ValueError(f"no record outside the group of {r!r} to choose on")
+        chosen = min(settings, key=lambda s: np.mean([scores[o][s] for o in train]))
+        out[r] = (chosen, scores[r][chosen])
+    return out
+
+
+def honesty(nees, alpha: float = 0.05, dof: int = 1, outlier: float = 10.83) -> dict:
+    """Issue 23's honesty test of a set of NEES values, one per (record, axis) pair.
+
+    ``nees`` holds each pair's NEES (time-averaged, or at the record's end), ``dof`` degrees of
+    freedom each (1 for a position axis; the tilt's tilt²/σ² has 2, so pass its values divided
+    by 2 with ``dof=2``). Passes when the mean lies inside :func:`chi2_mean_bounds` and no
+    value exceeds ``outlier`` (χ²(1) 99.9 %: 10.83).
+    """
+    v = np.asarray(nees, float).ravel()
+    lo, hi = chi2_mean_bounds(v.size, dof, alpha)
+    mean = float(v.mean())
+    above = int(np.sum(v > outlier))
+    return {
+        "mean": mean, "bounds": [lo, hi], "inside": bool(lo <= mean <= hi),
+        "above_outlier": above, "n": int(v.size),
+    }  # fmt: skip

@@ -1,0 +1,64 @@
+"""Scoring by issue 23's rules: χ² bounds, the clock-shift search, leave-one-group-out."""
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from imulib import attitude, datasets, scoring
+
+
+@pytest.mark.parametrize("n", [1, 14, 42, 1000, 1001, 9000])
+def test_chi2_mean_bounds_match_scipy_stats(n):
+    # The issue's bounds for 42 pairs are [0.62, 1.47]; above 1000 the Wilson-Hilferty cube.
+    lo, hi = scoring.chi2_mean_bounds(n)
+    assert lo == pytest.approx(chi2.ppf(0.025, n) / n, rel=1e-5)
+    assert hi == pytest.approx(chi2.ppf(0.975, n) / n, rel=1e-5)
+    lo3, hi3 = scoring.chi2_mean_bounds(n, dof=3)
+    assert hi3 == pytest.approx(chi2.ppf(0.975, 3 * n) / (3 * n), rel=1e-5)
+    if n == 42:
+        assert (round(lo, 2), round(hi, 2)) == (0.62, 1.47)
+
+
+def test_best_shift_finds_a_known_clock_shift():
+    # An estimate that *is* the robot's tool attitude 60 ms late is scored best at +60 ms,
+    # where its tilt error is (up to the slerp) zero.
+    df = datasets.load("robot-mpu9150-path1")
+    t = df["t_s"].to_numpy()
+    truth = df[["truth_qw", "truth_qx", "truth_qy", "truth_qz"]].to_numpy()
+    late = np.column_stack([np.interp(t - 0.06, t, c) for c in truth.T])
+    late /= np.linalg.norm(late, axis=1, keepdims=True)
+    shift, rms = scoring.best_shift(df, late)
+    assert shift == pytest.approx(0.06, abs=1e-9) and rms < 0.05
+    assert scoring.tilt_rms_at_shifts(df, late, [0.0])[0] > 10 * rms
+
+
+def test_up_error_ignores_heading():
+    q = attitude.quat_exp([[0.1, -0.2, 0.3]])
+    turned = attitude.quat_multiply(attitude.quat_exp([0.0, 0.0, 1.0]), q)  # about nav z
+    assert scoring.up_error_deg(turned, q)[0] == pytest.approx(0.0, abs=1e-6)
+    tilted = attitude.quat_multiply(attitude.quat_exp([0.01, 0.0, 0.0]), q)
+    assert scoring.up_error_deg(tilted, q)[0] == pytest.approx(np.degrees(0.01), rel=1e-6)
+
+
+def test_leave_one_group_out_never_chooses_on_the_held_out_group():
+    # Board A's records prefer setting "a", board B's "b" (by a lot), C is indifferent. A
+    # record of A is scored with what B and C prefer (b), and so on: its own board never votes.
+    scores = {
+        ("A", 1): {"a": 1.0, "b": 3.0}, ("A", 2): {"a": 1.0, "b": 3.0},
+        ("B", 1): {"a": 9.0, "b": 1.0}, ("C", 1): {"a": 2.0, "b": 2.0},
+    }  # fmt: skip
+    out = scoring.leave_one_group_out(scores, group=lambda r: r[0])
+    assert out[("A", 1)] == ("b", 3.0) and out[("A", 2)] == ("b", 3.0)
+    assert out[("B", 1)] == ("a", 9.0)  # A and C: mean a 4/3 < mean b 8/3
+    assert out[("C", 1)][0] == "b"  # A, A, B: mean a 11/3 > mean b 7/3
+    with pytest.raises(ValueError, match="outside the group"):
+        scoring.leave_one_group_out({("A", 1): {"a": 1.0}}, group=lambda r: r[0])
+
+
+def test_honesty_counts_pairs_and_outliers():
+    h = scoring.honesty(np.ones(42))
+    assert h["inside"] and h["above_outlier"] == 0 and h["n"] == 42
+    # (41 + 12) / 42 = 1.262 lies inside [0.62, 1.47]: the mean passes, the outlier rule fails
+    h = scoring.honesty(np.r_[np.ones(41), 12.0])
+    assert h["inside"] and h["above_outlier"] == 1
+    assert not scoring.honesty(np.full(42, 2.0))["inside"]
