@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
-    "leave_one_group_out", "honesty",
+    "leave_one_group_out", "honesty", "attitude_error_deg",
 ]  # fmt: skip
 
 #: The scoring rules' clock-shift grid, s: −200 … 200 ms in 5 ms steps.
@@ -35,6 +35,26 @@ def up_error_deg(q_est, q_true) -> np.ndarray:
     up_true = quat_to_matrix(q_true)[..., 2, :]
     cross = np.linalg.norm(np.cross(up_est, up_true), axis=-1)
     return np.degrees(np.arctan2(cross, np.sum(up_est * up_true, axis=-1)))
+
+
+def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
+    """3-D attitude error after one constant heading offset between the two navigation frames.
+
+    The relative rotation R_true R_estᵀ (navigation frame) would be the identity but for a
+    constant rotation ψ about z (the earth's north against the robot's base axes, unknown): ψ
+    is the circular mean of the relative rotations' headings, and the error is the angle of
+    Rz(ψ)ᵀ R_true R_estᵀ. Returns the per-sample angles (deg) and ψ (rad).
+    """
+    from .attitude import quat_to_matrix
+
+    rel = quat_to_matrix(q_true) @ np.swapaxes(quat_to_matrix(q_est), -1, -2)
+    yaw = np.arctan2(rel[:, 1, 0] - rel[:, 0, 1], rel[:, 0, 0] + rel[:, 1, 1])
+    psi = float(np.arctan2(np.mean(np.sin(yaw)), np.mean(np.cos(yaw))))
+    c, s = math.cos(psi), math.sin(psi)
+    rz_t = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz(ψ)ᵀ
+    left = rz_t @ rel
+    cos_angle = np.clip((np.trace(left, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
+    return np.degrees(np.arccos(cos_angle)), psi
 
 
 def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:

@@ -62,3 +62,16 @@ def test_honesty_counts_pairs_and_outliers():
     h = scoring.honesty(np.r_[np.ones(41), 12.0])
     assert h["inside"] and h["above_outlier"] == 1
     assert not scoring.honesty(np.full(42, 2.0))["inside"]
+
+
+def test_attitude_error_removes_one_constant_heading_offset():
+    rng = np.random.default_rng(8)
+    q_true = attitude.quat_exp(rng.normal(scale=0.8, size=(200, 3)))
+    offset = attitude.quat_exp([0.0, 0.0, 0.7])  # earth vs robot base, about z
+    q_est = attitude.quat_multiply(offset, q_true)  # the same attitude in a turned frame
+    err, psi = scoring.attitude_error_deg(q_est, q_true)
+    assert psi == pytest.approx(-0.7, abs=1e-9) and err.max() < 1e-5
+    # a 2° error about sensor x on top of it is seen in full
+    q_bad = attitude.quat_multiply(q_est, attitude.quat_exp([np.deg2rad(2.0), 0.0, 0.0]))
+    err, _ = scoring.attitude_error_deg(q_bad, q_true)
+    assert np.median(err) == pytest.approx(2.0, abs=0.1)
