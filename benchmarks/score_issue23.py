@@ -1,0 +1,148 @@
+"""Issue 23's scoring of ``imulib track`` on the 14 robot files, leave-one-board-out.
+
+Not a benchmark and not a test: the measurement behind the issue's closing note (it needs the
+development dependencies ahrs and imufusion, which ``imulib`` never imports). For each file:
+
+* the gyro calibration (scale, mounting, bias) and latency come from the *other* paths of the
+  same board (:func:`imulib.reference_calibration.gyro_against_reference`), as the per-board
+  calibration that ships with a board would;
+* the causal EKF runs on a grid of (σ_g, σ_a); each file's setting is chosen on the files of the
+  *other* boards (:func:`imulib.scoring.leave_one_group_out`) by mean tilt RMS at each run's own
+  best clock shift (:func:`imulib.scoring.best_shift`, tool truth, no per-record fit);
+* ahrs Madgwick, Mahony (per-sample dt), the ahrs EKF and x-io Fusion run on the same calibrated
+  inputs, each scored at its own best shift;
+* with the chosen setting, ``navigation.track`` (causal and ``smooth=True``) gives each
+  (file, axis) position NEES (time-averaged and at the end) at the calibration's latency, and the
+  tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`.
+
+Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (about 10 min
+on 2 cores); the committed JSON is the run the closing note of issue 23 quotes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+import imulib
+from imulib import attitude, datasets, navigation, scoring
+from imulib.reference_calibration import gyro_against_reference
+from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
+from imulib.track_inputs import TrackCalibration
+
+GRID = [(g, a) for g in (0.005, 0.02) for a in (0.6, 1.25, 2.5)]
+EKF_FIXED = {"accel_bias0_std": 0.5, "bias0_std": 0.003, "bias_walk": 1e-5,
+             "gyro_scale_std": 0.02}  # fmt: skip
+
+
+def run_library(name, t, w, f):
+    """Chapter 6's library runs (per-sample dt, each library's defaults)."""
+    import imufusion
+    from ahrs.common.orientation import acc2q
+    from ahrs.filters import EKF, Madgwick, Mahony
+
+    dt = np.diff(t, prepend=t[0] - np.median(np.diff(t)))
+    out = np.empty((t.size, 4))
+    if name == "Fusion":
+        ahrs_ = imufusion.Ahrs()
+        s = imufusion.AhrsSettings()
+        s.convention, s.gain, s.gyroscope_range = imufusion.CONVENTION_NWU, 0.5, 2000.0
+        s.acceleration_rejection, s.rejection_timeout = 10.0, 500
+        ahrs_.set_settings(s)
+        for k in range(t.size):
+            ahrs_.set_sample_period(dt[k])
+            ahrs_.update_no_magnetometer(np.degrees(w[k]), f[k] / G)
+            out[k] = ahrs_.get_quaternion()
+        return out
+    if name == "ahrs EKF":
+        flt, q = EKF(frame="NED"), acc2q(f[:10].mean(axis=0))
+        for k in range(t.size):
+            out[k] = q = flt.update(q, w[k], f[k], dt=dt[k])
+        return out
+    flt = {"Madgwick": Madgwick(), "Mahony": Mahony()}[name]
+    q = attitude.quat_from_accel(f[:10].mean(axis=0))
+    for k in range(t.size):
+        out[k] = q = flt.updateIMU(q, w[k], f[k], dt=dt[k])
+    return out
+
+
+def main(out_path):
+    records = {
+        (b, n): imulib.read_log(datasets.path(f"robot-{b.lower()}-path{n}"), "robot-mat",
+                                sensor=b, strict=False)
+        for b, paths in datasets.ROBOT_FILES.items() for n in paths
+    }  # fmt: skip
+    latency = {k: navigation.truth_latency(d) for k, d in records.items()}
+    cal = {}
+    for b, n in records:
+        others = [m for m in datasets.ROBOT_FILES[b] if m != n]
+        g = gyro_against_reference([records[b, m] for m in others], [latency[b, m] for m in others])
+        cal[b, n] = TrackCalibration(
+            gyro_matrix=g.A,
+            gyro_bias_rads=g.bias,
+            mounting=g.mounting,
+            latency_s=float(np.mean([latency[b, m] for m in others])),
+        )
+    tilt, libs = {}, {}
+    for key, d in records.items():
+        t = d["t_s"].to_numpy()
+        w, f, _ = cal[key].apply(d[navigation._GYRO].to_numpy(), d[navigation._ACCEL].to_numpy())
+        tilt[key] = {}
+        for gn, an in GRID:
+            att = attitude.attitude_ekf(t, w, f, gyro_noise=gn, accel_noise=an, **EKF_FIXED)
+            tilt[key][gn, an] = scoring.best_shift(d, att.q)[1]
+        libs[key] = {name: scoring.best_shift(d, run_library(name, t, w, f))[1]
+                     for name in ("Madgwick", "Mahony", "ahrs EKF", "Fusion")}  # fmt: skip
+        print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
+    chosen = scoring.leave_one_group_out(tilt, group=lambda r: r[0])
+    rows, pairs = [], {"causal": [], "smooth": []}
+    ends, tilt_nees = {"causal": [], "smooth": []}, {"causal": [], "smooth": []}
+    for key, d in records.items():
+        (gn, an), held_out = chosen[key]
+        row = {"file": f"{key[0]}_path{key[1]}", "sigma_g": gn, "sigma_a": an,
+               "ekf_tilt_rms_deg": held_out}  # fmt: skip
+        row |= {f"{k}_deg": v for k, v in libs[key].items()}
+        row["best_library_deg"] = min(libs[key].values())
+        for mode in ("causal", "smooth"):
+            out, att, pos, _ = navigation.track(
+                d, calibration=cal[key], smooth=mode == "smooth",
+                attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
+            )  # fmt: skip
+            ev = navigation.evaluate(d, out, att, latency_s=cal[key].latency_s)
+            pairs[mode] += ev["position_nees"]
+            ends[mode] += ev["position_nees_end"]
+            tilt_nees[mode].append(ev["tilt_nees"] / 2)
+            if mode == "smooth":
+                row["smooth_tilt_rms_deg"] = scoring.best_shift(d, att.q)[1]
+        rows.append(row)
+        print(row, flush=True)
+    summary = {
+        "rows": rows,
+        "honesty": {
+            mode: {"time_averaged": scoring.honesty(pairs[mode]),
+                   "end": scoring.honesty(ends[mode]),
+                   "tilt": scoring.honesty(tilt_nees[mode], dof=2)}
+            for mode in pairs
+        },  # fmt: skip
+        "pairs": pairs, "ends": ends, "tilt_nees_per_dof": tilt_nees,
+    }  # fmt: skip
+    ekf = np.array([r["ekf_tilt_rms_deg"] for r in rows])
+    smooth = np.array([r["smooth_tilt_rms_deg"] for r in rows])
+    best = np.array([r["best_library_deg"] for r in rows])
+    summary["tilt_goal"] = {
+        "causal_files_met": int(np.sum(ekf <= best)),
+        "smooth_files_met": int(np.sum(smooth <= 0.8 * best)),
+        "mean_ekf": float(ekf.mean()), "mean_smooth": float(smooth.mean()),
+        "mean_best_library": float(best.mean()),
+        "worst_causal_excess_deg": float(np.max(ekf - best)),
+        "worst_smooth_ratio": float(np.max(smooth / best)),
+    }  # fmt: skip
+    with open(out_path, "w") as fh:
+        json.dump(summary, fh, indent=1, default=float)
+    print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
