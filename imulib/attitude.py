@@ -42,6 +42,12 @@ than the gate (it has no timeout). Gravity fixes the two tilt angles (roll, pitc
 bias on the horizontal axes; heading is unobservable without a magnetometer: its variance grows
 as σ_g² t and its error as the integrated z-gyro error.
 
+Magnetometer (optional, :func:`heading_update`): the horizontal direction α of the calibrated
+field in navigation axes, m_n = R(q) m, is measured against its direction α₀ at the start,
+ν = α₀ − α, with H = [h R(q), 0, …], h = [−m_z m_x/B_h², −m_z m_y/B_h², 1] (:func:`heading_model`:
+the heading error, and the tilt error's leak of the vertical field into the horizontal); a gate
+(:func:`field_is_undisturbed`) skips samples whose norm or dip angle strays from calibrated values.
+
 References
 ----------
 J. Solà, "Quaternion kinematics for the error-state Kalman filter", arXiv:1711.02508 (2017).
