@@ -16,7 +16,9 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
   tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`.
 
 Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (about 10 min
-on 2 cores); the committed JSON is the run the closing note of issue 23 quotes.
+on 2 cores); the committed JSON is the run the closing note of issue 23 quotes. Then
+``… --vertical benchmarks/score_issue23.json benchmarks/score_issue23_vertical.json``: the
+vertical error model's σ by the same folds (:func:`vertical`).
 """
 
 from __future__ import annotations
@@ -68,7 +70,8 @@ def run_library(name, t, w, f):
     return out
 
 
-def main(out_path):
+def _records_and_calibration():
+    """The 14 files and each file's calibration from its board's other paths."""
     records = {
         (b, n): imulib.read_log(datasets.path(f"robot-{b.lower()}-path{n}"), "robot-mat",
                                 sensor=b, strict=False)
@@ -85,6 +88,11 @@ def main(out_path):
             mounting=g.mounting,
             latency_s=float(np.mean([latency[b, m] for m in others])),
         )
+    return records, cal
+
+
+def main(out_path):
+    records, cal = _records_and_calibration()
     tilt, libs = {}, {}
     for key, d in records.items():
         t = d["t_s"].to_numpy()
@@ -144,5 +152,41 @@ def main(out_path):
     print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
 
 
+def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
+    """The vertical error model by leave-one-board-out: the σ of the accelerometer scale error
+    that leaks g into z (``leaked_gravity_std(scale_std=…)``), chosen on the other boards'
+    files by mean |ln NEES_z| (0 when the σ is honest), with each file's σ_g, σ_a of ``main``."""
+    records, cal = _records_and_calibration()
+    with open(scored_path) as fh:
+        chosen = {r["file"]: (r["sigma_g"], r["sigma_a"]) for r in json.load(fh)["rows"]}
+    nees = {}
+    for key, d in records.items():
+        gn, an = chosen[f"{key[0]}_path{key[1]}"]
+        nees[key] = {}
+        for s in grid:
+            out, att, _, _ = navigation.track(
+                d, calibration=cal[key], leak_options={"scale_std": s},
+                attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
+            )  # fmt: skip
+            ev = navigation.evaluate(d, out, att, latency_s=cal[key].latency_s)
+            nees[key][s] = ev["position_nees"][2]
+        print(key, nees[key], flush=True)
+    loss = {k: {s: abs(np.log(v)) for s, v in row.items()} for k, row in nees.items()}
+    held = scoring.leave_one_group_out(loss, group=lambda r: r[0])
+    z = [nees[k][held[k][0]] for k in records]
+    default = [nees[k][grid[0]] for k in records]
+    result = {
+        "chosen_scale_std": {f"{k[0]}_path{k[1]}": held[k][0] for k in records},
+        "z_nees_held_out": z, "honesty_held_out": scoring.honesty(z),
+        "z_nees_default": default, "honesty_default": scoring.honesty(default),
+    }  # fmt: skip
+    with open(out_path, "w") as fh:
+        json.dump(result, fh, indent=1, default=float)
+    print(json.dumps({k: result[k] for k in ("honesty_held_out", "honesty_default")}, indent=1))
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "--vertical":
+        vertical(sys.argv[2], sys.argv[3])
+    else:
+        main(sys.argv[1])

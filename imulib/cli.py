@@ -628,8 +628,10 @@ def _cmd_track(args):
     df = _read_input(args.file, args)
     sampling = _report_input(df, args)
     try:
-        calibration = args.calibration and track_inputs.read_calibration(
-            _input_file(args.calibration)
+        calibration = (
+            track_inputs.read_calibration(_input_file(args.calibration))
+            if args.calibration
+            else None
         )
         noise = {}
         for path in args.noise_from:
@@ -638,15 +640,17 @@ def _cmd_track(args):
         noise |= {k: v for k, v in given.items() if v is not None}
         summary, table, figure = navigation.track_command(
             df, plot=out["output"] is not None, title=Path(args.file).name,
-            calibration=calibration or None, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
+            calibration=calibration, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
             zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
         )  # fmt: skip
-        fitted = out["write_calibration"] and track_inputs.fit_calibration(df, str(args.file))
+        fitted = (
+            track_inputs.fit_calibration(df, str(args.file)) if out["write_calibration"] else None
+        )
     except ValueError as e:
         raise CliError(f"{args.file}: {e}") from None
     summary["sampling"] = sampling
     summary["noise"] = noise
-    if fitted:
+    if fitted is not None:
         with _atomic(out["write_calibration"]) as tmp:
             Path(tmp).write_text(fitted.to_json())
     _write_csv(table, out["csv"], index=False)
