@@ -200,7 +200,7 @@ def _rate(text: str) -> float:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
-def _add_input_options(p):
+def _add_input_options(p, *, sensor_options=True):
     p.add_argument(
         "--format", choices=("csv", *FORMATS), help="input format (default: csv for *.csv)"
     )
@@ -210,7 +210,7 @@ def _add_input_options(p):
     p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
     p.add_argument("--lenient", action="store_true", help="skip bad lines and report them")
     p.add_argument("--sensor", help="board of a robot-mat file: LSM9DS0, MPU6050RM3100, …")
-    for role in _SENSOR_OPTIONS:
+    for role in _SENSOR_OPTIONS if sensor_options else ():
         example = {"accel": "LSM303D-accel", "gyro": "L3GD20H-gyro", "mag": "LSM303D-mag"}[role]
         p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. {example}")
         p.add_argument(f"--{role}-full-scale", type=_positive, metavar="FS")
@@ -219,9 +219,9 @@ def _add_input_options(p):
 def _sensor_kwargs(args):
     out = {}
     for role in _SENSOR_OPTIONS:
-        if getattr(args, role):
+        if getattr(args, role, None):
             out[role] = getattr(args, role)
-        fs = getattr(args, f"{role}_full_scale")
+        fs = getattr(args, f"{role}_full_scale", None)
         if fs is not None:
             out[f"{role}_full_scale"] = int(fs) if float(fs).is_integer() else fs
     return out
@@ -246,7 +246,7 @@ def _format_options(args, fmt) -> list | None:
         used |= {f"--{r}{s}" for r in roles for s in ("", "-full-scale")}
     given = ["--columns", "--lenient", "--sensor"]
     given += [f"--{r}{s}" for r in _SENSOR_OPTIONS for s in ("", "-full-scale")]
-    given = [o for o in given if getattr(args, o[2:].replace("-", "_")) not in (None, False)]
+    given = [o for o in given if getattr(args, o[2:].replace("-", "_"), None) not in (None, False)]
     ignored = [o for o in given if o not in used]
     if ignored:
         takes = ", ".join(sorted(used)) or "none of them"
@@ -718,17 +718,40 @@ def _cmd_kalman(args):
 
 
 def _cmd_track(args):
-    from . import navigation
+    from . import navigation, track_inputs
 
-    out = _check_outputs(args, [args.file], output=(args.output, FIGURE_FORMATS),
-                         csv=(args.csv, (".csv",)))  # fmt: skip
+    inputs = [args.file, *args.noise_from, *([args.calibration] if args.calibration else [])]
+    out = _check_outputs(args, inputs, output=(args.output, FIGURE_FORMATS),
+                         csv=(args.csv, (".csv",)),
+                         write_calibration=(args.write_calibration, (".json",)))  # fmt: skip
     df = _read_input(args.file, args)
     sampling = _report_input(df, args)
-    summary, table, figure = navigation.track_command(
-        df, plot=out["output"] is not None, title=Path(args.file).name
-    )
+    try:
+        calibration = (
+            track_inputs.read_calibration(_input_file(args.calibration))
+            if args.calibration
+            else None
+        )
+        noise = {}
+        for path in args.noise_from:
+            noise |= track_inputs.noise_from_allan(_input_file(path), sampling.mean_rate_hz)
+        given = {"gyro_noise": args.gyro_noise, "accel_noise": args.accel_noise}
+        noise |= {k: v for k, v in given.items() if v is not None}
+        summary, table, figure = navigation.track_command(
+            df, plot=out["output"] is not None, title=Path(args.file).name,
+            calibration=calibration, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
+            zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
+        )  # fmt: skip
+        fitted = (
+            track_inputs.fit_calibration(df, str(args.file)) if out["write_calibration"] else None
+        )
+    except ValueError as e:
+        raise CliError(f"{args.file}: {e}") from None
     summary["sampling"] = sampling
+    summary["noise"] = noise
     with _writing(args) as outputs:
+        if fitted is not None:
+            _write(outputs, out["write_calibration"], lambda tmp: tmp.write_text(fitted.to_json()))
         _write_csv(outputs, table, out["csv"], index=False)
         if figure is not None:
             _save(outputs, figure, out["output"])
@@ -891,10 +914,59 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("track", help="attitude + position tracker (chapter 6) on accel+gyro")
     p.add_argument("file")
-    _add_input_options(p)
+    # (no --accel/--gyro/--mag SENSOR: a robot-mat file names its board with --sensor, and
+    # track's --mag is the heading switch of issue 23's contract)
+    _add_input_options(p, sensor_options=False)
     p.add_argument("--csv", required=True, help="CSV of orientation, position and their σ")
     p.add_argument("-o", "--output", help="PNG of tilt σ and position with ±2σ")
-    p.set_defaults(func=_cmd_track)
+    p.add_argument("--smooth", action="store_true", help="fixed-interval (RTS) smoother")
+    p.add_argument(
+        "--mag",
+        dest="use_mag",
+        action="store_true",
+        help="heading from the magnetometer (hard/soft iron, disturbance gate)",
+    )
+    p.add_argument(
+        "--zupt",
+        choices=("auto", "off"),
+        default="auto",
+        help="zero-velocity updates where the sensor is still (default auto)",
+    )
+    p.add_argument(
+        "--zupt-threshold",
+        type=_positive,
+        default=3.0,
+        metavar="T",
+        help="still detector threshold, × the initial rest's noise (default 3)",
+    )
+    p.add_argument(
+        "--zupt-gate",
+        type=_positive,
+        default=16.27,
+        metavar="NIS",
+        help="refuse a ZUPT whose velocity NIS exceeds this (default 16.27)",
+    )
+    p.add_argument("--gyro-noise", type=_positive, metavar="RAD/S/√HZ", help="gyro σ_g")
+    p.add_argument(
+        "--accel-noise",
+        type=_positive,
+        metavar="M/S²",
+        help="accelerometer σ_a per sample as a gravity sensor",
+    )
+    p.add_argument(
+        "--noise-from",
+        action="append",
+        default=[],
+        metavar="ALLAN.json",
+        help="noise density N from imulib allan --json (gyro or accelerometer)",
+    )
+    p.add_argument("--calibration", metavar="FILE.json", help="board calibration to apply")
+    p.add_argument(
+        "--write-calibration",
+        metavar="OUT.json",
+        help="fit a calibration on this record's truth, for the board's other records",
+    )
+    p.set_defaults(func=_cmd_track, mag=None)
 
     p = sub.add_parser("calibrate", help="six-position calibration -> parameter table")
     p.add_argument("files", nargs="+", help="six static logs: +x -x +y -y +z -z (axis up)")

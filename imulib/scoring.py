@@ -1,0 +1,153 @@
+"""Scoring a filter against the robot's truth by issue 23's rules: clock shifts and honesty.
+
+* **Reference**: the robot's tool attitude (``truth_q*``), no per-record fit.
+* **Clock**: a filter is scored at a constant shift s of the truth's clock (truth taken at
+  t − s, slerped, :func:`imulib.navigation.truth_in_nav_frame`); its *best* shift is the one
+  of a grid (default −200 … 200 ms, 5 ms steps) with the smallest tilt RMS. A best shift is
+  fitted against the record's truth: it compares filters with each other, not with the clock.
+* **Tilt error**: the angle between the estimated and the true "up" in the estimate's axes.
+* **Honesty over a set of records** (:func:`chi2_mean_bounds`): the mean of n NEES values of
+  one degree of freedom each lies inside the two-sided χ²(n)/n bounds if the σ's are right
+  (Bar-Shalom et al. 2001, §5.4.2).
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+
+__all__ = [
+    "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
+    "leave_one_group_out", "honesty", "attitude_error_deg",
+]  # fmt: skip
+
+#: The scoring rules' clock-shift grid, s: −200 … 200 ms in 5 ms steps.
+SHIFT_GRID_S = np.round(np.arange(-200, 201, 5) * 1e-3, 3)
+
+
+def up_error_deg(q_est, q_true) -> np.ndarray:
+    """Angle between the estimated and the true "up" (navigation z in the estimate's axes), deg."""
+    from .attitude import quat_to_matrix
+
+    up_est = quat_to_matrix(q_est)[..., 2, :]
+    up_true = quat_to_matrix(q_true)[..., 2, :]
+    cross = np.linalg.norm(np.cross(up_est, up_true), axis=-1)
+    return np.degrees(np.arctan2(cross, np.sum(up_est * up_true, axis=-1)))
+
+
+def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
+    """3-D attitude error after one constant heading offset between the two navigation frames.
+
+    The relative rotation R_true R_estᵀ (navigation frame) would be the identity but for a
+    constant rotation ψ about z (the earth's north against the robot's base axes, unknown): ψ
+    is the circular mean of the relative rotations' headings, and the error is the angle of
+    Rz(ψ)ᵀ R_true R_estᵀ. Returns the per-sample angles (deg) and ψ (rad).
+    """
+    from .attitude import quat_to_matrix
+
+    rel = quat_to_matrix(q_true) @ np.swapaxes(quat_to_matrix(q_est), -1, -2)
+    yaw = np.arctan2(rel[:, 1, 0] - rel[:, 0, 1], rel[:, 0, 0] + rel[:, 1, 1])
+    psi = float(np.arctan2(np.mean(np.sin(yaw)), np.mean(np.cos(yaw))))
+    c, s = math.cos(psi), math.sin(psi)
+    rz_t = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # Rz(ψ)ᵀ
+    left = rz_t @ rel
+    cos_angle = np.clip((np.trace(left, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
+    return np.degrees(np.arccos(cos_angle)), psi
+
+
+def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:
+    """Tilt RMS (deg) of the orientation ``q_est`` (N, 4) at each clock shift of the truth.
+
+    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.navigation.truth_ok`.
+    """
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from .navigation import _TRUTH_Q, truth_ok
+
+    t = df["t_s"].to_numpy(float)
+    ok = truth_ok(df)
+    use = ok if samples is None else ok & np.asarray(samples, bool)
+    slerp = Slerp(t[ok], Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]]))
+    q_est = np.asarray(q_est, float)[use]
+    out = np.empty(len(shifts_s))
+    for i, s in enumerate(shifts_s):
+        q = slerp(np.clip(t[use] - s, t[ok][0], t[ok][-1])).as_quat()[:, [3, 0, 1, 2]]
+        out[i] = math.sqrt(float(np.mean(up_error_deg(q_est, q) ** 2)))  # heading-free
+    return out
+
+
+def best_shift(df, q_est, shifts_s=SHIFT_GRID_S, **kwargs) -> tuple[float, float]:
+    """(shift s, tilt RMS deg) at the grid's best clock shift (module docstring)."""
+    rms = tilt_rms_at_shifts(df, q_est, shifts_s, **kwargs)
+    i = int(np.argmin(rms))
+    return float(shifts_s[i]), float(rms[i])
+
+
+def chi2_mean_bounds(n: int, dof: int = 1, alpha: float = 0.05) -> tuple[float, float]:
+    """Two-sided 1 − α bounds of the mean of n independent χ²(dof) values, divided by dof.
+
+    Exact quantiles of χ²(n·dof)/(n·dof) from :func:`scipy.special.gammaincinv` (χ²_k quantile
+    = 2 P⁻¹(k/2, p)) for k = n·dof ≤ 1000; above, the Wilson–Hilferty cube (relative error
+    below 1e-5 there), which needs no SciPy import.
+    """
+    k = n * dof
+    if k <= 0:
+        raise ValueError(f"need at least one value, got n={n}, dof={dof}")
+    if k <= 1000:
+        from scipy.special import gammaincinv
+
+        return (
+            float(2 * gammaincinv(k / 2, alpha / 2) / k),
+            float(2 * gammaincinv(k / 2, 1 - alpha / 2) / k),
+        )
+    z = NormalDist().inv_cdf(1 - alpha / 2)
+    c = 2 / (9 * k)
+    return (1 - c - z * math.sqrt(c)) ** 3, (1 - c + z * math.sqrt(c)) ** 3
+
+
+def leave_one_group_out(scores: dict, group) -> dict:
+    """Leave-one-group-out choice of a setting: each record gets the setting whose mean score
+    over the *other* groups' records is smallest, and is scored with it.
+
+    Parameters
+    ----------
+    scores : dict
+        ``{record: {setting: score}}`` (smaller is better), every record with the same settings.
+    group : callable
+        ``group(record)`` → its group (for the robot files: the board).
+
+    Returns
+    -------
+    dict
+        ``{record: (setting, held-out score)}``.
+    """
+    records = list(scores)
+    settings = list(scores[records[0]])
+    out = {}
+    for r in records:
+        train = [o for o in records if group(o) != group(r)]
+        if not train:
+            raise ValueError(f"no record outside the group of {r!r} to choose on")
+        chosen = min(settings, key=lambda s: np.mean([scores[o][s] for o in train]))
+        out[r] = (chosen, scores[r][chosen])
+    return out
+
+
+def honesty(nees, alpha: float = 0.05, dof: int = 1, outlier: float = 10.83) -> dict:
+    """Issue 23's honesty test of a set of NEES values, one per (record, axis) pair.
+
+    ``nees`` holds each pair's NEES (time-averaged, or at the record's end), ``dof`` degrees of
+    freedom each (1 for a position axis; the tilt's tilt²/σ² has 2, so pass its values divided
+    by 2 with ``dof=2``). Passes when the mean lies inside :func:`chi2_mean_bounds` and no
+    value exceeds ``outlier`` (χ²(1) 99.9 %: 10.83).
+    """
+    v = np.asarray(nees, float).ravel()
+    lo, hi = chi2_mean_bounds(v.size, dof, alpha)
+    mean = float(v.mean())
+    above = int(np.sum(v > outlier))
+    return {
+        "mean": mean, "bounds": [lo, hi], "inside": bool(lo <= mean <= hi),
+        "above_outlier": above, "n": int(v.size),
+    }  # fmt: skip
