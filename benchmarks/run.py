@@ -359,6 +359,7 @@ def read_log_memory_cases():
               f"{run['imports_mb']:.0f} + output {run['output_mb']:.0f} + "
               f"{run['peak_mb'] - run['imports_mb'] - run['output_mb']:.0f} MB "
               f"({file_mb:.0f} MB file)")  # fmt: skip
+    return rows
 
 
 def track_cases():
