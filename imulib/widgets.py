@@ -20,8 +20,11 @@ from dataclasses import dataclass
 
 __all__ = ["Slider", "knob_panel", "knobs", "settings_grid"]
 
-#: Resolution of the grid's small figures, dots per inch (a 7-inch figure is 420 px wide).
-GRID_DPI = 60
+#: Resolution of the grid's figures, dots per inch (a 7-inch figure is 700 px wide), and the
+#: factor on their font sizes: each image is shown at least 480 px wide (a row per knob that
+#: scrolls sideways where the page is narrower), so a 10 pt title stays ≥ 11 px tall on screen.
+GRID_DPI = 100
+GRID_FONT_SCALE = 1.25
 
 
 @dataclass(frozen=True)
@@ -105,17 +108,19 @@ def _draw(function, values: dict) -> list[bytes]:
 
     before, show = set(plt.get_fignums()), plt.show
     plt.show = lambda *args, **kwargs: None  # the grid shows the figures, small
-    try:
-        function(**values)
-    finally:
-        plt.show = show
     pngs = []
-    for number in sorted(set(plt.get_fignums()) - before):
-        fig = plt.figure(number)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=GRID_DPI, metadata={"Software": None})
-        plt.close(fig)
-        pngs.append(buffer.getvalue())
+    # (the larger fonts while drawing and saving: tick labels are made when the figure is drawn)
+    with plt.rc_context({"font.size": plt.rcParams["font.size"] * GRID_FONT_SCALE}):
+        try:
+            function(**values)
+        finally:
+            plt.show = show
+        for number in sorted(set(plt.get_fignums()) - before):
+            fig = plt.figure(number)
+            buffer = io.BytesIO()
+            fig.savefig(buffer, format="png", dpi=GRID_DPI, metadata={"Software": None})
+            plt.close(fig)
+            pngs.append(buffer.getvalue())
     return pngs
 
 
@@ -152,10 +157,8 @@ def settings_grid(function, **sliders) -> str:
                     f'<figcaption style="font-size:80%">{caption}</figcaption></figure>'
                 )
         rows.append(
-            '<div class="imulib-knob-grid" style="display:grid;gap:4px;'
-            'grid-template-columns:repeat(auto-fill,minmax(240px,1fr))">'
-            + "".join(cells)
-            + "</div>"
+            '<div class="imulib-knob-grid" style="display:grid;gap:4px;grid-auto-flow:column;'
+            'grid-auto-columns:minmax(480px,1fr);overflow-x:auto">' + "".join(cells) + "</div>"
         )
     return (
         "<p><b>What the knobs do</b> (static copy; set <code>interactive = True</code> "
