@@ -100,6 +100,7 @@ PROVENANCE = {
     "real": "real public recording",
     "simulated": "simulated stand-in (thesis error model)",
     "simulated-ideal": "simulated ideal sensor (white noise and ADC only)",
+    "demonstration+simulated": "demonstration model (exaggerated error) and simulated stand-in",
     "real+simulated": "real recording and simulated stand-in",
     "theory": "closed form, no data",
 }

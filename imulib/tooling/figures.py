@@ -52,6 +52,8 @@ BEGIN, END = "<!-- figure-map:begin -->", "<!-- figure-map:end -->"
 STATUSES = {
     "real": "reproduced on real public data",
     "simulated": "reproduced on the simulated stand-in",
+    "simulated-ideal": "reproduced on a simulated ideal sensor (white noise and ADC only), not the stand-in",
+    "demonstration+simulated": "a demonstration model with an exaggerated error, beside the stand-in",
     "real+simulated": "reproduced on real data and on the stand-in",
     "theory": "closed form, no data",
     "diagram": "diagram or photograph: not reproduced",
@@ -59,7 +61,7 @@ STATUSES = {
 }
 COLUMNS = ["figure", "title", "notebook", "file", "status", "counterpart"]
 #: Statuses of a figure that the compendium draws (it must list a file).
-DRAWN = ("real", "simulated", "real+simulated", "theory")
+DRAWN = ("real", "simulated", "simulated-ideal", "demonstration+simulated", "real+simulated", "theory")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,6 @@
+"""Helpers of the chapters that are not part of the library proper (tested like the library).
+
+One module per chapter, in the manner of Labbe's *Kalman and Bayesian Filters in Python*
+``*_internal.py`` files: :mod:`~imulib.chapters.verdicts` holds the computed observations that
+the chapters' verdict tables rest on (a turning point, a consistency scan).
+"""
