@@ -20,7 +20,9 @@ def test_a_v_shape_turns_once_at_its_vertex():
 def test_a_local_dip_is_a_turn_that_falls_again_and_a_small_one_is_not():
     # Down to -1 at 200, up by 0.009 to 250, then down to -3: with a 5 mm threshold one local turn
     # (rise 9 mm, falls again); with a 10 mm threshold none.
-    y = np.concatenate([np.linspace(0, -1, 201), np.linspace(-1, -0.991, 51)[1:], np.linspace(-0.991, -3, 500)[1:]])
+    y = np.concatenate(
+        [np.linspace(0, -1, 201), np.linspace(-1, -0.991, 51)[1:], np.linspace(-0.991, -3, 500)[1:]]
+    )
     (turn,) = turning_points(y, threshold=0.005)
     assert turn.index == 200 and turn.peak_index == 250 and turn.falls_again
     assert turn.rise == pytest.approx(0.009, abs=1e-12)

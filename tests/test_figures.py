@@ -215,3 +215,38 @@ def test_rewrite_writes_a_change_within_the_tolerance(tmp_path, monkeypatch):
     statuses = [e["status"] for e in figure_saves(tmp_path / "log.jsonl", tmp_path)]
     assert statuses == ["new", "kept", "written"]
     plt.close("all")
+
+
+def test_manifest_of_named_figures_updates_those_entries_only(tmp_path):
+    # `python -m imulib.tooling.figures manifest NAME...`: a changed figure is recorded, the
+    # entry of an unchanged one (here deliberately stale) is kept, an unknown name is refused.
+    for name in ("fig-a.png", "fig-b.png"):
+        (tmp_path / name).write_bytes(name.encode())
+    figures.write_manifest(tmp_path)
+    before = (tmp_path / "MANIFEST.sha256").read_text()
+    (tmp_path / "fig-a.png").write_bytes(b"changed")
+    (tmp_path / "fig-b.png").write_bytes(b"changed too, not recorded")
+    figures.write_manifest(tmp_path, names=["fig-a.png"])
+    after = (tmp_path / "MANIFEST.sha256").read_text()
+    assert after.splitlines()[1] == before.splitlines()[1]  # fig-b kept
+    assert after.splitlines()[0] != before.splitlines()[0]  # fig-a recorded
+    assert figures.check(tmp_path, tmp_path / "MANIFEST.sha256") == ["changed  fig-b.png"]
+    with pytest.raises(ValueError, match="not a PNG"):
+        figures.write_manifest(tmp_path, names=["fig-c.png"])
+
+
+def test_every_drawn_status_is_a_corner_stamp_and_literal_stamps_agree():
+    # The registry's status of a drawn figure is one of the stamps the figure can carry, and where
+    # a chapter saves a thesis figure with a literal provenance, the registry says the same.
+    import json
+
+    from imulib import plotting
+
+    by_file = {e.file: e for e in figures.read_map() if e.file}
+    for e in by_file.values():
+        assert e.status in plotting.PROVENANCE, e
+    pattern = re.compile(r'save_figure\(fig, "(fig-[\d.]+)", figures_dir, provenance="([^"]+)"\)')
+    for path in sorted((ROOT / "notebooks").glob("0[1-5]-*.ipynb")):
+        source = "".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"])
+        for name, provenance in pattern.findall(source):
+            assert by_file[f"{name}.png"].status == provenance, (path.name, name)

@@ -20,6 +20,17 @@ What it cannot check: that the number means the same thing as the output it matc
 written as words ("a quarter of a second"), numbers that a reader must derive (a ratio of
 two printed values), and claims without numbers. Those remain the reviewer's job.
 
+Numbers with a unit or a percentage are held to more (:func:`check_bindings`): each one is
+*bound*, in ``tests/prose_bindings.json``, to the value it quotes — a prose fragment with ``{}``
+where the number stands, and either a regular expression over the executed chapter's outputs
+(and parameters cell) that captures that one value, optionally scaled (a share printed as 0.982
+quoted as 98 %), or a value with its source (datasheet, thesis, data card, constant). The test
+fails when a bound number and its value disagree at the precision the prose gives, when a
+fragment or an output pattern does not match exactly once, and when a quantity is bound to
+nothing. Chapters not yet bound list their unbound quantities under ``pending`` (a ratchet,
+like the baseline below): that pins the text, not the value. The mutation test scales every
+quantity of a chapter's prose by 1.37, one at a time, and asserts that the check fails on each.
+
 Numbers that cannot come from the chapter's code — a datasheet value, a constant of nature,
 a number the thesis states — are listed in ``tests/prose_numbers_baseline.json`` with the
 sentence they occur in. The file is a ratchet: a new unsupported number fails; fixing
@@ -68,6 +79,122 @@ def _strip(markdown: str) -> str:
     return text
 
 
+# ---------------------------------------------------------------------------------------------
+# Numbers with a unit or a percentage: bound, one by one, to the value they quote.
+# ---------------------------------------------------------------------------------------------
+
+#: Units (and %) that make a prose number a quantity that must be bound or sourced.
+UNITS = (
+    r"(?:%|‰|ppm|µg/√Hz|µg/√s|µg·s|µg/s|µg|mg/LSB|mg|g\b|m/s²/√Hz|m/s²|m/s/√s|mm/s|cm/s|m/s|"
+    r"mm|cm|km|µm|nm|m²/s³|m²/s⁴|m²/s⁵|m\b|ms|µs|s\b|min\b|h\b|kHz|MHz|Hz|°/s|°/h|°C|°|"
+    r"mdps/LSB|dps|rad/s|mrad|rad|µT|mgauss|gauss|V\b|mA|MB|GB|LSB|samples?\b|dB|fF|pF)"
+)
+QNUM = r"[−-]?\d+(?:,\d{3})*(?:\.\d+)?(?:e-?\d+)?"
+QUANTITY = re.compile(rf"(?<![\w.^_/−-])({QNUM})(?:\s*[–-]\s*({QNUM}))?\s*(?:×\s*)?(?:{UNITS})")
+BINDINGS = Path(__file__).with_name("prose_bindings.json")
+
+
+def _value(raw: str) -> float:
+    return float(raw.replace("−", "-").replace(",", ""))
+
+
+def _decimals(raw: str) -> int | None:
+    plain = raw.replace("−", "-").replace(",", "")
+    return None if "e" in plain else (len(plain.split(".")[1]) if "." in plain else 0)
+
+
+def _pattern(fragment: str) -> re.Pattern:
+    """A fragment with ``{}`` where the number stands; other digits match any number."""
+    before, after = fragment.split("{}")
+    parts = []
+    for piece in (before, after):
+        out, last = [], 0
+        for m in re.finditer(QNUM, piece):
+            out += [re.escape(piece[last : m.start()]), QNUM]
+            last = m.end()
+        out.append(re.escape(piece[last:]))
+        parts.append("".join(out).replace(r"\ ", r"\s+"))
+    return re.compile(parts[0] + f"({QNUM})" + parts[1])
+
+
+def prose_text(nb) -> str:
+    """The checked prose (Markdown cells without the answers), as the extractor sees it."""
+    cells = [
+        c.source
+        for c in nb.cells
+        if c.cell_type == "markdown" and "answers" not in c.get("metadata", {}).get("tags", [])
+    ]
+    return POWER.sub(_power, _strip("\n\n".join(cells)))
+
+
+def output_text(nb) -> str:
+    """The chapter's stored outputs and its parameters cell, as one text."""
+    chunks = []
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        if "parameters" in cell.get("metadata", {}).get("tags", []):
+            chunks.append(cell.source)
+        for out in cell.get("outputs", []):
+            if "text" in out:
+                chunks.append(out["text"])
+            for kind in ("text/plain", "text/markdown"):
+                chunks.append(out.get("data", {}).get(kind, ""))
+    return POWER.sub(_power, "\n".join(chunks))
+
+
+def agrees(prose: float, decimals: int | None, quoted: float, tolerance) -> bool:
+    """Does the prose number equal the quoted value at the prose's precision (or ``tolerance``)?
+
+    ``tolerance`` None: rounding the value to the prose's decimals gives the prose number
+    (powers of ten: 5 %); a float: a relative tolerance, for a number the prose rounds coarsely
+    ("about 220 m") and says so.
+    """
+    if tolerance is not None:
+        return math.isclose(prose, quoted, rel_tol=tolerance) or prose == quoted
+    if decimals is None:
+        return math.isclose(prose, quoted, rel_tol=0.05)
+    return round(quoted, decimals) == prose or round(-quoted, decimals) == prose
+
+
+def check_bindings(nb, entries, *, prose: str | None = None) -> list[str]:
+    """Problems of one chapter: unbound quantities, bindings not found, values that disagree.
+
+    ``prose``: check this text instead of the chapter's own prose (the mutation test).
+    """
+    prose = prose_text(nb) if prose is None else prose
+    outputs = output_text(nb)
+    problems, covered = [], {}
+    for entry in entries:
+        where = entry["prose"]
+        hits = list(_pattern(where).finditer(prose))
+        if len(hits) != 1:
+            problems.append(f"prose fragment found {len(hits)} times (1 expected): {where!r}")
+            continue
+        hit = hits[0]
+        covered[hit.start(1)] = where
+        raw = hit.group(1)
+        if "output" in entry:
+            found = list(re.finditer(entry["output"], outputs))
+            if len(found) != 1:
+                problems.append(
+                    f"output pattern found {len(found)} times (1 expected): {entry['output']!r}"
+                )
+                continue
+            quoted = _value(found[0].group(1)) * entry.get("scale", 1)
+            origin = f"the output {found[0].group(0)!r}"
+        else:
+            quoted, origin = float(entry["value"]), f"{entry['source']} ({entry['value']})"
+        if not agrees(_value(raw), _decimals(raw), quoted, entry.get("tolerance")):
+            problems.append(f"prose says {raw} in {where!r}, but {origin} gives {quoted:g}")
+    for m in QUANTITY.finditer(prose):
+        for group in (1, 2):
+            if m.group(group) is not None and m.start(group) not in covered:
+                context = " ".join(prose[max(0, m.start() - 60) : m.end() + 5].split())
+                problems.append(f"unbound quantity {m.group(group)!r}: …{context}")
+    return problems
+
+
 def prose_numbers(markdown: str):
     """``(text, value, decimals, sentence)`` for every checked number of a Markdown cell."""
     text = _strip(markdown)
@@ -76,6 +203,8 @@ def prose_numbers(markdown: str):
         raw = m.group(0)
         before = text[max(0, m.start() - 30) : m.start()]
         after = text[m.end() : m.end() + 2]
+        if QUANTITY.match(text, m.start()):
+            continue  # a number with a unit: bound one by one (check_bindings)
         if (
             REFERENCE.search(before)
             or re.match(r"[.–-]\d", after)
@@ -152,7 +281,9 @@ def test_the_extractor_reads_numbers_and_skips_references():
         "Fig. 5.13 (eq. 4.21, eqs. 4.6 / 4.30, §6.2.2; Bar-Shalom 2001) shows 0.22 s,"
         ' 1,500 samples, 10⁻⁶, 4.3 × 10⁻⁸, "5000 iterasyon" and $x = 3.5$.'
     )
-    assert [n[1] for n in prose_numbers(md)] == [0.22, 1500.0, 1e-6, 4.3e-8]
+    # 0.22 s and 1,500 samples carry a unit: they are bound one by one (check_bindings)
+    assert [n[1] for n in prose_numbers(md)] == [1e-6, 4.3e-8]
+    assert [m.group(1) for m in QUANTITY.finditer(_strip(md))] == ["0.22", "1,500"]
     assert supported(4.3e-8, None, {4.328e-08}) and not supported(1e-8, None, {4.15e-08})
     assert supported(0.22, 2, {0.2187}) and not supported(0.1, 1, {0.2187})
     assert supported(220.0, 0, {223.4}) and not supported(2.24, 2, {2.0})
@@ -166,6 +297,81 @@ def test_prose_numbers_come_from_the_outputs(path):
     stale = [b for b in baseline if b not in found]
     assert not new, f"{path.name}: numbers in prose that no output supports:\n" + "\n".join(new)
     assert not stale, f"{path.name}: fixed — remove from {BASELINE.name}:\n" + "\n".join(stale)
+
+
+def _bindings(name: str) -> dict:
+    return json.loads(BINDINGS.read_text(encoding="utf-8")).get(name, {"bound": [], "pending": []})
+
+
+def _problems(nb, name: str, prose: str | None = None) -> list[str]:
+    spec = _bindings(name)
+    problems = check_bindings(nb, spec["bound"], prose=prose)
+    pending = set(spec.get("pending", []))
+    return [p for p in problems if p not in pending]
+
+
+def test_the_binding_check_fails_on_a_wrong_a_missing_and_an_unbound_number():
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_markdown_cell(
+            "The noise is 1.06 mg per sample and the board is 20 mm wide."
+        ),
+        nbformat.v4.new_code_cell(
+            "", outputs=[nbformat.v4.new_output("stream", text="σ = 1.061 mg\n")]
+        ),
+    ]
+    bound = [{"prose": "noise is {} mg", "output": r"σ = ([\d.]+) mg"}]
+    sourced = bound + [{"prose": "board is {} mm", "value": 20, "source": "datasheet"}]
+    assert check_bindings(nb, sourced) == []
+    assert any("unbound quantity '20'" in p for p in check_bindings(nb, bound))
+    wrong = [{"prose": "noise is {} mg", "output": r"σ = ([\d.]+) mg", "scale": 2}] + sourced[1:]
+    assert any("prose says 1.06" in p for p in check_bindings(nb, wrong))
+    missing = [{"prose": "noise was {} mg", "output": r"σ = ([\d.]+) mg"}] + sourced[1:]
+    assert any("found 0 times" in p for p in check_bindings(nb, missing))
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=lambda p: p.stem)
+def test_every_quantity_in_prose_is_bound_to_its_value(path):
+    nb = nbformat.read(path, as_version=4)
+    problems = _problems(nb, path.name)
+    stale = set(_bindings(path.name).get("pending", [])) - set(
+        check_bindings(nb, _bindings(path.name)["bound"])
+    )
+    assert not problems, f"{path.name}:\n" + "\n".join(problems)
+    assert not stale, (
+        f"{path.name}: bound now — remove from 'pending' in {BINDINGS.name}:\n" + "\n".join(stale)
+    )
+
+
+def scaled(raw: str, factor: float = 1.37) -> str:
+    """``raw`` times ``factor``, written with the same number of decimals (and never unchanged)."""
+    value, decimals = _value(raw), _decimals(raw)
+    if decimals is None:
+        text = f"{value * factor:.2e}"
+    else:
+        text = f"{value * factor:.{decimals}f}" if value else "1"
+        if _value(text) == value:
+            text = f"{value * factor:.{decimals + 2}f}"
+    return text.replace("-", "−") if "−" in raw else text
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=lambda p: p.stem)
+def test_mutation_scaling_any_quantity_by_1_37_fails_the_check(path):
+    # A copy of the chapter's prose with one quantity scaled, for every quantity in turn: the check
+    # must report a problem for each copy (it reports none for the chapter itself, test above).
+    nb = nbformat.read(path, as_version=4)
+    prose = prose_text(nb)
+    missed, count = [], 0
+    for m in QUANTITY.finditer(prose):
+        for group in (1, 2):
+            if m.group(group) is None:
+                continue
+            count += 1
+            mutated = prose[: m.start(group)] + scaled(m.group(group)) + prose[m.end(group) :]
+            if not _problems(nb, path.name, prose=mutated):
+                missed.append(" ".join(prose[max(0, m.start() - 60) : m.end() + 5].split()))
+    assert count > 0 or path.stem.startswith("06")
+    assert not missed, f"{path.name}: scaling these by 1.37 went unnoticed:\n" + "\n".join(missed)
 
 
 if __name__ == "__main__":  # write the baseline: python tests/test_prose_numbers.py

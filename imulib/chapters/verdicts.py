@@ -116,7 +116,10 @@ def consistency_scan(make_model, z, qs, *, x0, P0, max_lag: int = 20, alpha: flo
     rows = []
     for q in np.asarray(qs, dtype=float):
         res = kalman.run(make_model(float(q)), z, x0=x0, P0=P0)
-        nis, white = kalman.nis(res, alpha=alpha), kalman.whiteness(res, max_lag=max_lag, alpha=alpha)
+        nis, white = (
+            kalman.nis(res, alpha=alpha),
+            kalman.whiteness(res, max_lag=max_lag, alpha=alpha),
+        )
         rows.append(
             {
                 "q": float(q),

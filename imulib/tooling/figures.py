@@ -17,6 +17,7 @@ Command line::
 
     python -m imulib.tooling.figures readme       # the README's figure table from FIGURES.csv
     python -m imulib.tooling.figures manifest     # figures/MANIFEST.sha256 from figures/*.png
+    python -m imulib.tooling.figures manifest fig-5.9.png ...  # those entries only
     python -m imulib.tooling.figures check        # figures/*.png against the manifest (bytes)
     python -m imulib.tooling.figures compare DIR  # DIR/*.png against figures/ (RMS, tolerance)
 """
@@ -52,8 +53,8 @@ BEGIN, END = "<!-- figure-map:begin -->", "<!-- figure-map:end -->"
 STATUSES = {
     "real": "reproduced on real public data",
     "simulated": "reproduced on the simulated stand-in",
-    "simulated-ideal": "reproduced on a simulated ideal sensor (white noise and ADC only), not the stand-in",
-    "demonstration+simulated": "a demonstration model with an exaggerated error, beside the stand-in",
+    "simulated-ideal": "reproduced on an ideal sensor (white noise, ADC), not the stand-in",
+    "demonstration+simulated": "a demonstration model (exaggerated error) beside the stand-in",
     "real+simulated": "reproduced on real data and on the stand-in",
     "theory": "closed form, no data",
     "diagram": "diagram or photograph: not reproduced",
@@ -61,7 +62,14 @@ STATUSES = {
 }
 COLUMNS = ["figure", "title", "notebook", "file", "status", "counterpart"]
 #: Statuses of a figure that the compendium draws (it must list a file).
-DRAWN = ("real", "simulated", "simulated-ideal", "demonstration+simulated", "real+simulated", "theory")
+DRAWN = (
+    "real",
+    "simulated",
+    "simulated-ideal",
+    "demonstration+simulated",
+    "real+simulated",
+    "theory",
+)
 
 
 @dataclass(frozen=True)
@@ -136,9 +144,22 @@ def write_readme(readme: Path = README) -> None:
     readme.write_text(text[:start] + readme_block(read_map()) + text[end:], encoding="utf-8")
 
 
-def write_manifest(figures_dir: Path = FIGURES_DIR) -> None:
-    """Record the SHA-256 of every PNG in ``figures_dir``."""
-    lines = [f"{sha256_of(p)}  {p.name}" for p in sorted(figures_dir.glob("*.png"))]
+def write_manifest(figures_dir: Path = FIGURES_DIR, names=None) -> None:
+    """Record the SHA-256 of every PNG in ``figures_dir`` (or of the PNGs ``names`` only).
+
+    With ``names`` the other entries of the manifest are kept as they are, so that a change of
+    some figures records those and nothing else (a name that is not a PNG there is an error).
+    """
+    if names is None:
+        entries = {p.name: sha256_of(p) for p in figures_dir.glob("*.png")}
+    else:
+        entries = read_manifest(figures_dir / "MANIFEST.sha256")
+        for name in names:
+            path = figures_dir / Path(name).name
+            if path.suffix != ".png" or not path.is_file():
+                raise ValueError(f"{name}: not a PNG in {figures_dir}")
+            entries[path.name] = sha256_of(path)
+    lines = [f"{entries[n]}  {n}" for n in sorted(entries)]
     (figures_dir / "MANIFEST.sha256").write_text("\n".join(lines) + "\n")
 
 
@@ -193,7 +214,7 @@ def _main(argv=None) -> int:
     if command == "readme":
         write_readme()
     elif command == "manifest":
-        write_manifest()
+        write_manifest(names=argv[1:] or None)
     elif command == "check":
         problems = check()
         for p in problems:
