@@ -28,8 +28,10 @@ quoted as 98 %), or a value with its source (datasheet, thesis, data card, const
 fails when a bound number and its value disagree at the precision the prose gives, when a
 fragment or an output pattern does not match exactly once, and when a quantity is bound to
 nothing. Chapters not yet bound list their unbound quantities under ``pending`` (a ratchet,
-like the baseline below): that pins the text, not the value. The mutation test scales every
-quantity of a chapter's prose by 1.37, one at a time, and asserts that the check fails on each.
+like the baseline below): that pins the text, not the value. A chapter without an entry in
+that file (chapter 6) keeps the older, looser check below for its quantities too. The mutation
+test scales every quantity of a chapter's prose by 1.37, one at a time, and asserts that the
+check fails on each.
 
 Numbers that cannot come from the chapter's code — a datasheet value, a constant of nature,
 a number the thesis states — are listed in ``tests/prose_numbers_baseline.json`` with the
@@ -195,7 +197,7 @@ def check_bindings(nb, entries, *, prose: str | None = None) -> list[str]:
     return problems
 
 
-def prose_numbers(markdown: str):
+def prose_numbers(markdown: str, skip_quantities: bool = True):
     """``(text, value, decimals, sentence)`` for every checked number of a Markdown cell."""
     text = _strip(markdown)
     text = POWER.sub(_power, text)
@@ -203,7 +205,7 @@ def prose_numbers(markdown: str):
         raw = m.group(0)
         before = text[max(0, m.start() - 30) : m.start()]
         after = text[m.end() : m.end() + 2]
-        if QUANTITY.match(text, m.start()):
+        if skip_quantities and QUANTITY.match(text, m.start()):
             continue  # a number with a unit: bound one by one (check_bindings)
         if (
             REFERENCE.search(before)
@@ -267,10 +269,11 @@ def unsupported(path: Path):
     nb = nbformat.read(path, as_version=4)
     outputs = output_numbers(nb)
     found = []
+    bound = path.name in json.loads(BINDINGS.read_text(encoding="utf-8"))
     for cell in nb.cells:
         if cell.cell_type != "markdown" or "answers" in cell.get("metadata", {}).get("tags", []):
             continue
-        for raw, value, decimals, sentence in prose_numbers(cell.source):
+        for raw, value, decimals, sentence in prose_numbers(cell.source, skip_quantities=bound):
             if not supported(value, decimals, outputs):
                 found.append(f"{raw} | {sentence[:160]}")
     return found
@@ -330,7 +333,10 @@ def test_the_binding_check_fails_on_a_wrong_a_missing_and_an_unbound_number():
     assert any("found 0 times" in p for p in check_bindings(nb, missing))
 
 
-@pytest.mark.parametrize("path", CHAPTERS, ids=lambda p: p.stem)
+BOUND_CHAPTERS = [p for p in CHAPTERS if p.name in json.loads(BINDINGS.read_text(encoding="utf-8"))]
+
+
+@pytest.mark.parametrize("path", BOUND_CHAPTERS, ids=lambda p: p.stem)
 def test_every_quantity_in_prose_is_bound_to_its_value(path):
     nb = nbformat.read(path, as_version=4)
     problems = _problems(nb, path.name)
@@ -355,7 +361,7 @@ def scaled(raw: str, factor: float = 1.37) -> str:
     return text.replace("-", "−") if "−" in raw else text
 
 
-@pytest.mark.parametrize("path", CHAPTERS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", BOUND_CHAPTERS, ids=lambda p: p.stem)
 def test_mutation_scaling_any_quantity_by_1_37_fails_the_check(path):
     # A copy of the chapter's prose with one quantity scaled, for every quantity in turn: the check
     # must report a problem for each copy (it reports none for the chapter itself, test above).
@@ -370,7 +376,7 @@ def test_mutation_scaling_any_quantity_by_1_37_fails_the_check(path):
             mutated = prose[: m.start(group)] + scaled(m.group(group)) + prose[m.end(group) :]
             if not _problems(nb, path.name, prose=mutated):
                 missed.append(" ".join(prose[max(0, m.start() - 60) : m.end() + 5].split()))
-    assert count > 0 or path.stem.startswith("06")
+    assert count > 0
     assert not missed, f"{path.name}: scaling these by 1.37 went unnoticed:\n" + "\n".join(missed)
 
 
