@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from imulib import models
-from imulib.chapters.verdicts import consistency_scan, turning_points
+from imulib.chapters.verdicts import turning_points
 
 
 def test_a_v_shape_turns_once_at_its_vertex():
@@ -35,27 +34,3 @@ def test_a_monotone_descent_never_turns_and_bad_input_is_refused():
         turning_points(np.arange(5.0), threshold=0)
     with pytest.raises(ValueError, match="finite"):
         turning_points(np.array([0.0, np.nan, 1.0]), threshold=1)
-
-
-def _cv_record(q, r, steps, rng):
-    # Measurements drawn from model 1 itself (velocity a random walk observed in white noise).
-    m = models.constant_velocity(0.02, q, r, axes=1)
-    x, z = np.zeros(2), np.empty((steps, 1))
-    L = np.linalg.cholesky(m.Q)
-    for k in range(steps):
-        x = m.F @ x + L @ rng.standard_normal(2)
-        z[k] = m.H @ x + np.sqrt(r) * rng.standard_normal(1)
-    return z
-
-
-def test_the_true_q_passes_both_tests_and_an_integrated_walk_fails_whiteness():
-    rng = np.random.default_rng(7)
-    q, r = 1e-3, 1e-6
-    z = _cv_record(q, r, 4000, rng)
-    make = lambda qq: models.constant_velocity(0.02, qq, r, axes=1)  # noqa: E731
-    x0, P0 = np.zeros(2), np.diag([0.0, 1e-6])
-    (row,) = consistency_scan(make, z, [q], x0=x0, P0=P0)
-    assert row["nis_ok"] and row["white"] and row["both"]  # the model's own data: consistent
-    # A far too small q: the innovations are large and correlated (NIS far above its bounds).
-    (low,) = consistency_scan(make, z, [q / 1e3], x0=x0, P0=P0)
-    assert not low["nis_ok"] and not low["white"] and low["rho1"][0] > 0.5

@@ -2,5 +2,6 @@
 
 One module per chapter, in the manner of Labbe's *Kalman and Bayesian Filters in Python*
 ``*_internal.py`` files: :mod:`~imulib.chapters.verdicts` holds the computed observations that
-the chapters' verdict tables rest on (a turning point, a consistency scan).
+the chapters' verdict tables rest on (a turning point); :mod:`~imulib.chapters.robot` cuts the
+robot recordings' pure translation, the real counterpart of the Kalman figures.
 """

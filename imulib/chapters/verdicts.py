@@ -5,9 +5,7 @@ decided here by a number and a threshold, so that the chapter can print the numb
 its figure and assert it.
 
 * :func:`turning_points` — local minima of a curve after which it rises by at least a threshold
-  (a "turn"), with the rise and where it ends;
-* :func:`consistency_scan` — the NIS average *and* the whiteness (Ljung–Box) of a filter's
-  innovations over a grid of process-noise intensities q (Bar-Shalom et al. 2001, §5.4.2).
+  (a "turn"), with the rise and where it ends (chapter 3, Fig. 5.10).
 """
 
 from __future__ import annotations
@@ -16,9 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kalman
-
-__all__ = ["Turn", "turning_points", "consistency_scan"]
+__all__ = ["Turn", "turning_points"]
 
 
 @dataclass(frozen=True)
@@ -88,49 +84,3 @@ def turning_points(y, threshold: float) -> list[Turn]:
         turns.append(Turn(i, float(y[i]), float(y[j] - y[i]), j, bool(below.size)))
         start = end if below.size else y.size
     return turns
-
-
-def consistency_scan(make_model, z, qs, *, x0, P0, max_lag: int = 20, alpha: float = 0.05):
-    """NIS and whiteness of one record's innovations for each q.
-
-    Parameters
-    ----------
-    make_model : callable
-        ``make_model(q)`` returns the :class:`~imulib.models.StateSpaceModel` to run.
-    z : ndarray, shape (N, m)
-        The measurements.
-    qs : array_like
-        Process-noise intensities to try.
-    x0, P0 : ndarray
-        Initial state and covariance.
-    max_lag, alpha : optional
-        As in :func:`imulib.kalman.whiteness`.
-
-    Returns
-    -------
-    list of dict
-        One per q: ``q``, ``nis`` (time average), ``nis_lower``, ``nis_upper`` (the χ² bounds),
-        ``nis_ok``, ``rho1`` (lag-1 autocorrelation per component), ``ljung_box_p`` (per
-        component), ``white`` and ``both`` (NIS inside its bounds *and* white).
-    """
-    rows = []
-    for q in np.asarray(qs, dtype=float):
-        res = kalman.run(make_model(float(q)), z, x0=x0, P0=P0)
-        nis, white = (
-            kalman.nis(res, alpha=alpha),
-            kalman.whiteness(res, max_lag=max_lag, alpha=alpha),
-        )
-        rows.append(
-            {
-                "q": float(q),
-                "nis": nis.mean,
-                "nis_lower": nis.lower,
-                "nis_upper": nis.upper,
-                "nis_ok": nis.consistent,
-                "rho1": white.autocorrelation[0].copy(),
-                "ljung_box_p": white.p_value.copy(),
-                "white": white.white,
-                "both": bool(nis.consistent and white.white),
-            }
-        )
-    return rows
