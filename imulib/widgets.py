@@ -20,11 +20,10 @@ from dataclasses import dataclass
 
 __all__ = ["Slider", "knob_panel", "knobs", "settings_grid"]
 
-#: Resolution of the grid's figures, dots per inch (a 7-inch figure is 700 px wide), and the
-#: factor on their font sizes: each image is shown at least 480 px wide (a row per knob that
-#: scrolls sideways where the page is narrower), so a 10 pt title stays ≥ 11 px tall on screen.
-GRID_DPI = 100
-GRID_FONT_SCALE = 1.25
+#: Resolution of the grid's figures, dots per inch: a 7-inch figure is 770 px wide, shown at
+#: least 600 px wide (one row per knob, which scrolls sideways where the page is narrower), so
+#: that an 8 pt title is ≥ 9 px and a 10 pt tick label ≥ 11 px tall on the screen.
+GRID_DPI = 110
 
 
 @dataclass(frozen=True)
@@ -108,19 +107,17 @@ def _draw(function, values: dict) -> list[bytes]:
 
     before, show = set(plt.get_fignums()), plt.show
     plt.show = lambda *args, **kwargs: None  # the grid shows the figures, small
+    try:
+        function(**values)
+    finally:
+        plt.show = show
     pngs = []
-    # (the larger fonts while drawing and saving: tick labels are made when the figure is drawn)
-    with plt.rc_context({"font.size": plt.rcParams["font.size"] * GRID_FONT_SCALE}):
-        try:
-            function(**values)
-        finally:
-            plt.show = show
-        for number in sorted(set(plt.get_fignums()) - before):
-            fig = plt.figure(number)
-            buffer = io.BytesIO()
-            fig.savefig(buffer, format="png", dpi=GRID_DPI, metadata={"Software": None})
-            plt.close(fig)
-            pngs.append(buffer.getvalue())
+    for number in sorted(set(plt.get_fignums()) - before):
+        fig = plt.figure(number)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=GRID_DPI, metadata={"Software": None})
+        plt.close(fig)
+        pngs.append(buffer.getvalue())
     return pngs
 
 
@@ -158,7 +155,7 @@ def settings_grid(function, **sliders) -> str:
                 )
         rows.append(
             '<div class="imulib-knob-grid" style="display:grid;gap:4px;grid-auto-flow:column;'
-            'grid-auto-columns:minmax(480px,1fr);overflow-x:auto">' + "".join(cells) + "</div>"
+            'grid-auto-columns:minmax(600px,1fr);overflow-x:auto">' + "".join(cells) + "</div>"
         )
     return (
         "<p><b>What the knobs do</b> (static copy; set <code>interactive = True</code> "
