@@ -291,27 +291,40 @@ def test_launch_links_for_binder_and_nbgitpuller():
 
 
 def test_make_passes_repo_and_hub_to_python_as_data(tmp_path):
-    """make html REPO=… HUB=…: the values reach the build as typed, and no shell runs them."""
-    dump = tmp_path / "dump.py"
-    dump.write_text(
+    """make html REPO=… HUB=…: the values reach the build as typed, and no shell runs them.
+
+    The Makefile runs in a copy of the checkout's build files whose ``.venv/bin/python`` records
+    its environment and arguments (the Makefile's own PY and STAMP cannot be overridden)."""
+    for name in ("Makefile", "pyproject.toml", "requirements/lock.txt", "requirements/build.txt"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / name, tmp_path / name)
+    result = tmp_path / "seen.json"
+    python = tmp_path / ".venv" / "bin" / "python"
+    python.parent.mkdir(parents=True)
+    python.write_text(
+        f"#!{sys.executable}\n"
         "import json, os, sys\n"
         "json.dump({k: os.environ.get(k) for k in ('IMULIB_REPO', 'IMULIB_HUB')} | "
-        "{'argv': sys.argv[1:]}, open(sys.argv[1], 'w'))\n"
+        f"{{'argv': sys.argv[1:]}}, open({str(result)!r}, 'w'))\n"
     )
+    python.chmod(0o755)
+    stamp = tmp_path / ".venv" / ".installed"
+    stamp.touch()
+    later = max((tmp_path / n).stat().st_mtime for n in ("pyproject.toml", "requirements")) + 10
+    os.utime(stamp, (later, later))  # newer than the copied lock files: the venv is up to date
     marker = tmp_path / "ran"
     typed = {
         "REPO": f'https://x.org/a;touch {marker}; echo "$$(touch {marker})" \'`touch {marker}`',
         "HUB": f"https://hub.org/'\"; touch {marker} #",
     }
-    result = tmp_path / "seen.json"
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     subprocess.run(
-        ["make", "--no-print-directory", "-s", "html", f"PY={sys.executable} {dump} {result}",
-         "STAMP=Makefile", *(f"{k}={v}" for k, v in typed.items())],
-        cwd=ROOT, check=True, capture_output=True, timeout=60,
+        ["make", "--no-print-directory", "-s", "html", *(f"{k}={v}" for k, v in typed.items())],
+        cwd=tmp_path, check=True, capture_output=True, timeout=60, env=env,
     )  # fmt: skip
     seen = json.loads(result.read_text())
     assert seen["IMULIB_REPO"] == typed["REPO"] and seen["IMULIB_HUB"] == typed["HUB"]
-    assert seen["argv"][-3:] == ["-m", "imulib.tooling.publish", "html"][-3:]
+    assert seen["argv"] == ["-m", "imulib.tooling.publish", "html"]
     assert not marker.exists()
 
 
