@@ -244,6 +244,48 @@ def test_long_cluster_sequences_identified_in_pieces():
     np.testing.assert_array_equal(np.array(pieces)[measured].astype(int), whole.alpha[measured])
 
 
+def test_second_difference_sums_equal_the_textbook_formula(monkeypatch):
+    # SP 1065 eq. 11's numerator Σ (P[i+2m] − 2P[i+m] + P[i])², written out on whole arrays,
+    # against the blocked sums (lag-m differences reused within a block when m ≤ the block,
+    # three-slice differences beyond it); blocks of 64 so that both paths and ragged ends run.
+    from imulib.allan import deviation
+
+    monkeypatch.setattr(deviation, "_BLOCK", 64)
+    x = np.random.default_rng(11).standard_normal(1000)
+    p = deviation.centred_phase(x)
+    for m in (1, 2, 7, 63, 64, 65, 200, 499):
+        n = x.size + 1 - 2 * m
+        v = p[2 * m : 2 * m + n] - 2.0 * p[m : m + n] + p[:n]
+        got = deviation.second_difference_sumsq(p, m, n)
+        assert got == pytest.approx(float(v @ v), rel=1e-13), m
+
+
+def test_cluster_noise_id_from_the_phase_equals_the_sequence_rule():
+    # identify_clusters takes level 0's sums straight from the phase (telescoping sum and
+    # summation by parts); the decision must equal identify_noise on the cluster sums.
+    rng = np.random.default_rng(12)
+    w = rng.standard_normal(20_000)
+    for x in (w, np.cumsum(w), w + np.cumsum(w) * 0.05, np.cumsum(np.cumsum(w))):
+        p = np.concatenate([[0.0], np.cumsum(x - x.mean())])
+        for m in (1, 3, 16, 100, 600):
+            L = x.size // m
+            y = p[m : L * m + 1 : m] - p[: L * m : m]
+            assert allan.ci.identify_clusters(p, m, L) == allan.ci.identify_noise(y), m
+
+
+def test_threaded_adev_equals_serial(monkeypatch):
+    # Long records share their τ between two threads; every number must be the serial one.
+    from imulib.allan import deviation
+
+    x = np.random.default_rng(13).standard_normal(3000) + np.linspace(0.0, 1.0, 3000)
+    monkeypatch.setattr(deviation, "_THREADED_MIN", 1 << 60)
+    serial = allan.adev(x, 10.0, "all")
+    monkeypatch.setattr(deviation, "_THREADED_MIN", 1)
+    threaded = allan.adev(x, 10.0, "all")
+    for f in ("adev", "lo", "hi", "alpha", "edf", "n"):
+        np.testing.assert_array_equal(getattr(threaded, f), getattr(serial, f))
+
+
 # --------------------------------------------------------------------------------------------
 # Synthetic noise of known coefficients
 # --------------------------------------------------------------------------------------------

@@ -161,13 +161,14 @@ class NoiseIdAccumulator:
         return None  # pragma: no cover - d == 2 always decides
 
 
-def identify_noise(y: np.ndarray) -> int | None:
+def identify_noise(y: np.ndarray, *, level0: _Lag1Sums | None = None) -> int | None:
     """Power-law exponent α of the noise in the sequence ``y`` (Riley & Greenhall 2004).
 
     The lag-1 autocorrelation decision described in :mod:`imulib.allan`, on a whole array:
     the same result as :class:`NoiseIdAccumulator` fed ``y`` in pieces, differencing only when
     needed. None if ``y`` has fewer than ``MIN_NOISE_ID_POINTS`` values or no decision is
-    possible (a constant sequence).
+    possible (a constant sequence). ``level0``, if given, holds the sums of ``y`` itself
+    (:class:`_Lag1Sums` with the centred index), already computed by the caller.
 
     Examples
     --------
@@ -182,8 +183,11 @@ def identify_noise(y: np.ndarray) -> int | None:
         return None
     s = np.ascontiguousarray(y, dtype=np.float64)
     for d in range(3):
-        sums = _Lag1Sums()
-        sums.add(s, -0.5 * (L - 1) if d == 0 else None)
+        if d == 0 and level0 is not None:
+            sums = level0  # the caller's sums of y itself (identify_clusters)
+        else:
+            sums = _Lag1Sums()
+            sums.add(s, -0.5 * (L - 1) if d == 0 else None)
         r1 = sums.r1(detrend=d == 0)
         if r1 is None:
             return None
@@ -206,7 +210,17 @@ def identify_clusters(
     if L < MIN_NOISE_ID_POINTS:
         return None
     if L <= whole_max:
-        return identify_noise(p[m : L * m + 1 : m] - p[: L * m : m])
+        y = p[m : L * m + 1 : m] - p[: L * m : m]
+        # Level 0 straight from the phase: Σ y_k = P[Lm] − P[0] telescopes, and by parts
+        # Σ k y_k = (L − 1) P[Lm] − Σ_{j=1}^{L−1} P[jm], so no index ramp is built.
+        level0 = _Lag1Sums()
+        level0.n, level0.first, level0.last = L, float(y[0]), float(y[-1])
+        level0.s = float(p[L * m] - p[0])
+        level0.s2 = dot(y, y)
+        level0.lag = dot(y[:-1], y[1:])
+        ramp_sum = (L - 1) * float(p[L * m]) - float(p[m : (L - 1) * m + 1 : m].sum())
+        level0.st = ramp_sum - 0.5 * (L - 1) * level0.s
+        return identify_noise(y, level0=level0)
     # Very long records: in pieces, as adev_stream does, so memory stays bounded.
     acc = NoiseIdAccumulator(L)
     step = piece

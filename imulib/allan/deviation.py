@@ -7,8 +7,11 @@ an :class:`AllanDeviation` with a χ² interval and the identified noise type at
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 import scipy.special
@@ -30,6 +33,8 @@ from .ci import (
 
 #: Samples per block of the in-memory second differences (fits a CPU cache).
 _BLOCK = 2**16
+#: Records at least this long share their τ between two threads in :func:`adev`.
+_THREADED_MIN = 2**17
 
 
 @dataclass(frozen=True)
@@ -189,6 +194,37 @@ def centred_phase(x: np.ndarray) -> np.ndarray:
     return p
 
 
+def second_difference_sumsq(p: np.ndarray, m: int, n: int) -> float:
+    """Σ_{i<n} (P[i+2m] − 2P[i+m] + P[i])², in cache-sized blocks.
+
+    Each term is (P[i+2m] − P[i+m]) − (P[i+m] − P[i]), a difference of two lag-m differences
+    d[i] = P[i+m] − P[i]; for m shorter than a block, one block's d serves both (d[i+m] and
+    d[i] come from the same buffer), one subtraction fewer per term and the same numbers.
+    """
+    B = min(_BLOCK, n)
+    if m <= B:
+        d = np.empty(B + m)
+        t = np.empty(B)
+    else:
+        t1, t2 = np.empty(B), np.empty(B)
+    total = 0.0
+    for i in range(0, n, B):
+        k = min(B, n - i)
+        if m <= B:
+            dk = np.subtract(p[i + m : i + 2 * m + k], p[i : i + m + k], out=d[: k + m])
+            a = np.subtract(dk[m:], dk[:k], out=t[:k])
+        else:
+            a = np.subtract(p[i + 2 * m : i + 2 * m + k], p[i + m : i + m + k], out=t1[:k])
+            a -= np.subtract(p[i + m : i + m + k], p[i : i + k], out=t2[:k])
+        total += dot(a, a)
+    return total
+
+
+def _one_tau(p: np.ndarray, N: int, m: int) -> tuple[float, int | None]:
+    """The sum of squares and the noise type of one τ = m samples (see :func:`adev`)."""
+    return second_difference_sumsq(p, m, N + 1 - 2 * m), identify_clusters(p, m, N // m)
+
+
 def adev(
     x,
     rate_hz: float,
@@ -203,8 +239,8 @@ def adev(
 
     σ²(τ) = Σ_{i=0}^{N−2m} (P_{i+2m} − 2P_{i+m} + P_i)² / (2 m² (N + 1 − 2m)), τ = m/rate_hz,
     with P the cumulative sum of the centred samples (NIST SP 1065 eq. 11 written for rate
-    samples). All τ are computed in one pass over the phase, with no temporaries beyond two
-    work buffers.
+    samples). Each τ is one pass over the phase in cache-sized blocks
+    (:func:`second_difference_sumsq`); on a long record two threads share the τ.
 
     Parameters
     ----------
@@ -272,26 +308,17 @@ def adev(
     N = arr.size
     ms = averaging_factors(taus, rate, N, overlapping=True)
     p = centred_phase(arr)
-    # Blocks small enough for the CPU cache: two small buffers instead of two N-sample work
-    # arrays, and about 40 % less time than whole-array operations on the thesis record.
-    B = min(_BLOCK, N)
-    t1, t2 = np.empty(B), np.empty(B)
-    sumsq = np.empty(ms.size)
-    n_terms = np.empty(ms.size, dtype=np.int64)
-    ids: list[int | None] = []
-    for j, m in enumerate(ms.tolist()):
-        n = N + 1 - 2 * m
-        total = 0.0
-        for i in range(0, n, B):
-            k = min(B, n - i)
-            # (P[i+2m] − P[i+m]) − (P[i+m] − P[i]): two small differences, then their difference
-            a = np.subtract(p[i + 2 * m : i + 2 * m + k], p[i + m : i + m + k], out=t1[:k])
-            b = np.subtract(p[i + m : i + m + k], p[i : i + k], out=t2[:k])
-            a -= b
-            total += dot(a, a)
-        sumsq[j] = total
-        n_terms[j] = n
-        ids.append(identify_clusters(p, m, N // m))
+    # The τ are independent: two threads share them on a long record (NumPy releases the GIL
+    # in its loops); each τ's sum is the same whichever thread computes it.
+    work = partial(_one_tau, p, N)
+    if N >= _THREADED_MIN and len(ms) > 1 and (os.cpu_count() or 1) > 1:
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            done = list(pool.map(work, ms.tolist()))
+    else:
+        done = [work(m) for m in ms.tolist()]
+    sumsq = np.array([s for s, _ in done], dtype=np.float64)
+    n_terms = N + 1 - 2 * ms.astype(np.int64)
+    ids = [i for _, i in done]
     return finish(
         m=ms,
         sumsq=sumsq,
