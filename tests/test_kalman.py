@@ -241,6 +241,55 @@ def test_fast_path_matches_recursion_midway():
     assert fast.gain_converged_at == rec.gain_converged_at
 
 
+@pytest.mark.parametrize("pole", [1.0, 0.64174243, -0.5, 0.999999, 0.93 + 0.06j, 1.0002, 0.0])
+@pytest.mark.parametrize("runs, steps", [(1, 70_000), (3, 1000), (2, 37), (1, 5)])
+def test_blocked_first_order_equals_step_by_step(pole, runs, steps):
+    # The fast path's first-order recursions y[k] = a y[k-1] + u[k] run in rows of ROW steps
+    # (a matrix product) chained by a^ROW: the same sum Σ a^(k-j) u[j] grouped differently.
+    # For |a| ≤ 1 no partial sum exceeds Σ|u|, so the two differ by a few hundred ε of the
+    # range at most (|a| > 1 and short records take the step-by-step path: equal).
+    # Written into a strided view of a larger array, as the engine does.
+    from imulib.kalman import exact
+
+    rng = np.random.default_rng(27)
+    dtype = complex if isinstance(pole, complex) else float
+    drive = (rng.normal(size=(runs, steps)) + 0.05).astype(dtype)
+    start = rng.normal(size=runs).astype(dtype)
+    ref = np.empty_like(drive)
+    y = start.copy()
+    for k in range(steps):
+        y = pole * y + drive[:, k]
+        ref[:, k] = y
+    big = np.zeros((runs, 3, steps + 2), dtype=dtype)
+    exact._first_order(pole, drive.copy(), start, big[:, 1, 1:-1])
+    span = max(np.ptp(ref.real), 1e-300)
+    assert np.max(np.abs(big[:, 1, 1:-1] - ref)) <= 1e-13 * span
+    assert not big[:, [0, 2]].any() and not big[:, 1, [0, -1]].any()  # nothing else written
+
+
+def test_axes_are_independent_groups_and_threads_change_nothing(monkeypatch):
+    # Each axis of the thesis's models is its own filter (A, K, H F and S do not couple the
+    # axes), so the constant-gain tail runs one axis per thread; the numbers must be those of
+    # the same groups run one after the other, bit for bit, over several blocks.
+    from imulib.kalman import exact
+
+    model = thesis_ca(axes=3)
+    r = kalman.run(model, np.zeros((1000, 3)), x0=np.zeros(9), P0=np.eye(9))
+    F, H, K = np.asarray(model.F), np.asarray(model.H), r.K_steady
+    A = (np.eye(9) - K @ H) @ F
+    L_inv = np.linalg.inv(np.linalg.cholesky(r.S_steady))
+    groups = exact.independent_groups(A, K, H @ F, L_inv)
+    assert [g[0].tolist() for g in groups] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
+    assert [g[1] for g in groups] == [[0], [1], [2]]
+    z, x0, P0 = data_for(model, 3 * exact.BLOCK + 123, seed=27)
+    monkeypatch.setattr(exact, "THREADS", 1)
+    serial = kalman.run(model, z, x0=x0, P0=P0)
+    monkeypatch.setattr(exact, "THREADS", 2)
+    threaded = kalman.run(model, z, x0=x0, P0=P0)
+    for name in ("x", "innovation", "nis"):
+        np.testing.assert_array_equal(getattr(threaded, name), getattr(serial, name))
+
+
 def test_steady_arrays_are_constant_after_convergence():
     model = thesis_cv()
     z, x0, P0 = data_for(model, 5000, seed=5)

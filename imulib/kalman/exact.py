@@ -2,14 +2,20 @@
 
 Once the gain has converged, the filter is the constant-coefficient linear recursion
 ``x[k] = A x[k-1] + K z[k]`` with ``A = (I − K H) F``, and its covariance obeys
-``P[k] = A P[k-1] Aᵀ + C``. Both are evaluated here in compiled code, exactly up to rounding:
-the states are ordered by the strongly connected components of A's sparsity graph (a
-block-triangular permutation; for the thesis's models, which measure the highest derivative
-only, every component is a single state), each component is run as a first-order recursion
-with :func:`scipy.signal.lfilter` (a cumulative sum for the integrators whose pole is exactly
-1), and larger components (position measured) are triangularised by a complex Schur
-decomposition. No eigen-decomposition is needed, so the Wiener model's chain of integrators (a
-repeated eigenvalue 1, not diagonalisable) is handled exactly.
+``P[k] = A P[k-1] Aᵀ + C``. Both are evaluated here exactly up to rounding: the states are
+ordered by the strongly connected components of A's sparsity graph (a block-triangular
+permutation; for the thesis's models, which measure the highest derivative only, every
+component is a single state), each component is run as a first-order recursion, and larger
+components (position measured) are triangularised by a complex Schur decomposition. No
+eigen-decomposition is needed, so the Wiener model's chain of integrators (a repeated
+eigenvalue 1, not diagonalisable) is handled exactly.
+
+Speed (issue 27). The record is walked in blocks of ``BLOCK`` steps, so that every
+intermediate array stays in the cache; each first-order recursion runs as rows of ``ROW``
+steps evaluated by one matrix product and chained by pole^ROW (:func:`_first_order`), instead
+of one dependent multiply-add per step; and the groups of states that form independent
+filters (one per axis, :func:`independent_groups`) run on two threads. The results do not
+depend on the block length or the threads.
 
 Nothing here is public: :mod:`imulib.kalman.filter` is the only caller, and the tests reach it
 through ``run(..., method="steady-state")`` against ``method="recursive"``.
@@ -17,6 +23,10 @@ through ``run(..., method="steady-state")`` against ``method="recursive"``.
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -55,17 +65,102 @@ def _topological_components(A: np.ndarray) -> list[np.ndarray]:
     return [members[c] for c in order]
 
 
-def _first_order(pole: complex | float, drive: np.ndarray, start: np.ndarray, out: np.ndarray):
-    """out[:, k] = pole * out[:, k-1] + drive[:, k], out[:, -1] = start (``drive`` is consumed)."""
+#: Steps evaluated at a time: a block's intermediate arrays (512 kB each) stay in the cache,
+#: and the Python work per block is small against its arithmetic. Measured on the thesis's
+#: models at 882,472 steps: 8192 and 16384 lose to the per-block overhead, 2**18 and more to
+#: memory traffic; 65536 was fastest.
+BLOCK = 65536
+
+#: Steps per row of the blocked first-order recursion (:func:`_first_order`).
+ROW = 16
+#: Rows per matrix product: below OpenBLAS's threshold for threading (m·n·k < 2**18 for a
+#: product, m·n < 9216 for a matrix-vector one), whose thread wake-ups cost more than these
+#: small products, many times more on a loaded machine.
+_GEMM_ROWS = 512
+#: Threads the independent groups of the constant-gain tail share (both cores of the
+#: benchmark machine; 1 runs them one after the other, with the same numbers).
+THREADS = min(2, os.cpu_count() or 1)
+
+
+@functools.lru_cache(maxsize=64)
+def _row_response(pole: complex | float) -> tuple[np.ndarray, np.ndarray, complex | float]:
+    """For y[k] = pole y[k-1] + u[k] over one row of ROW steps from a zero start: the matrix
+    W with y = u W (W[j, i] = pole^(i-j) for j ≤ i), its last column (the row's end value),
+    and pole^ROW."""
+    i = np.arange(ROW)
+    lag = i[None, :] - i[:, None]
+    W = np.where(lag >= 0, np.asarray(pole) ** np.maximum(lag, 0), 0.0)
+    end = np.ascontiguousarray(W[:, -1])
+    for array in (W, end):
+        array.setflags(write=False)
+    return W, end, pole**ROW
+
+
+def _first_order_serial(pole, drive: np.ndarray, start: np.ndarray, out: np.ndarray):
+    """The recursion step by step: a cumulative sum (pole 1) or lfilter."""
     if pole == 1.0:
-        # A pure integrator: the same additions as the recursion, in the same order.
         drive[:, 0] += start
         np.cumsum(drive, axis=-1, out=out)
-    elif pole == 0.0:
-        out[...] = drive
     else:
         zi = (pole * start)[:, None]
         out[...] = scipy.signal.lfilter([1.0], [1.0, -pole], drive, axis=-1, zi=zi)[0]
+
+
+def _first_order_serial_any(pole, drive: np.ndarray, start: np.ndarray, out: np.ndarray):
+    """out[:, k] = pole * out[:, k-1] + drive[:, k] step by step (any pole)."""
+    if pole == 0.0:
+        out[...] = drive
+    else:
+        _first_order_serial(pole, drive, start, out)
+
+
+def _first_order(pole: complex | float, drive: np.ndarray, start: np.ndarray, out: np.ndarray):
+    """out[:, k] = pole * out[:, k-1] + drive[:, k], out[:, -1] = start (``drive`` is consumed).
+
+    Step by step, a recursion runs at one dependent multiply-add per step, far below what the
+    core can do (numpy's cumulative sum and lfilter both do). So the steps are cut into rows
+    of ``ROW``, and with u the drive of one row and W its zero-start response matrix
+    (:func:`_row_response`):
+
+    1. each row's end value from a zero start, u · W[:, -1] (a matrix-vector product);
+    2. the rows' true end values, chained serially with pole^ROW (ROW times fewer steps);
+    3. the previous row's end value enters as pole · y_end[r-1] added to the row's first drive;
+    4. every row at once, y = u W (matrix products of ``_GEMM_ROWS`` rows, BLAS).
+
+    This is the same sum, Σ pole^(k-j) u[j], grouped differently: for |pole| ≤ 1 no partial
+    sum exceeds the terms' own sizes, so the result differs from the step-by-step recursion by
+    a few ε of its magnitude (tests/test_kalman.py). Poles outside the unit circle (not a
+    steady-state filter's) and short stretches take the step-by-step recursion.
+    """
+    if pole == 0.0:
+        out[...] = drive
+        return
+    B, steps = drive.shape
+    rows = steps // ROW
+    if abs(pole) > 1.0 or rows < 2:
+        _first_order_serial(pole, drive, start, out)
+        return
+    W, end, pole_row = _row_response(pole)
+    main = rows * ROW
+    u = drive[:, :main].reshape(B, rows, ROW)
+    dtype = np.result_type(drive, W)
+    pieces = [slice(r, min(r + _GEMM_ROWS, rows)) for r in range(0, rows, _GEMM_ROWS)]
+    row_ends = np.empty((B, rows), dtype=dtype)
+    for piece in pieces:
+        np.matmul(u[:, piece], end, out=row_ends[:, piece])
+    ends = np.empty((B, rows), dtype=dtype)
+    _first_order_serial(pole_row, row_ends, start, ends)
+    u[:, 0, 0] += pole * start
+    u[:, 1:, 0] += pole * ends[:, :-1]
+    in_place = out.strides[-1] == out.itemsize and out.dtype == dtype
+    # Splitting the contiguous step axis into rows gives a view of out.
+    y = out[:, :main].reshape(B, rows, ROW) if in_place else np.empty((B, rows, ROW), dtype)
+    for piece in pieces:
+        np.matmul(u[:, piece], W, out=y[:, piece])
+    if not in_place:
+        out[:, :main] = y.reshape(B, main)
+    if main < steps:
+        _first_order_serial(pole, drive[:, main:], ends[:, -1], out[:, main:])
 
 
 def _add_delayed(term: np.ndarray, gain: complex | float, y: np.ndarray, start: np.ndarray):
@@ -90,6 +185,112 @@ def combine(weights: np.ndarray, inputs: np.ndarray) -> np.ndarray | None:
     return out
 
 
+class LinearRecursion:
+    """y[k] = A y[k-1] + gain u[k] + constant, evaluated block after block of steps.
+
+    The plan (components of A in dependency order, their Schur forms, the states that the
+    ``wanted`` ones need) is made once; :meth:`block` then evaluates any stretch of steps from
+    the state before it, so that a long record is processed in cache-sized blocks (``BLOCK``)
+    with the same arithmetic as in one piece: the first-order recursions carry their state
+    from one block to the next exactly (lfilter's initial condition, the cumulative sum's
+    start), so the result does not depend on the block length.
+
+    Exact up to rounding: a block-triangular permutation (the strongly connected components of
+    A's sparsity graph), a complex Schur form inside each component with more than one state,
+    and first-order recursions, by lfilter or by a cumulative sum where the pole is exactly 1.
+    When only the highest derivative is measured (the thesis's models) every component is a
+    single state; measuring position couples each axis into one component.
+    """
+
+    def __init__(
+        self, A: np.ndarray, gain: np.ndarray | None = None, wanted=None, *, rows: bool = True
+    ):
+        d = A.shape[0]
+        self.A, self.gain = A, gain
+        self.first_order = _first_order if rows else _first_order_serial_any
+        components = _topological_components(A)
+        closure = np.zeros(d, dtype=bool)
+        if wanted is None:
+            closure[:] = True
+        else:
+            closure[wanted] = True
+            depends = A != 0
+            while True:
+                grown = closure | depends[closure].any(axis=0)
+                if np.array_equal(grown, closure):
+                    break
+                closure = grown
+            components = [c for c in components if closure[c].all()]
+        #: The states evaluated (the wanted ones and those they depend on); every other state
+        #: of ``out`` is left untouched.
+        self.closure = closure
+        self.components = []
+        for comp in components:
+            members = set(comp.tolist())
+            outside = [
+                [(int(j), A[i, j]) for j in np.flatnonzero(A[i]) if j not in members] for i in comp
+            ]
+            schur = None
+            if len(comp) > 1:
+                T, Z = scipy.linalg.schur(A[np.ix_(comp, comp)], output="complex")
+                schur = (T, Z, Z.conj().T)
+            self.components.append((comp, outside, schur))
+
+    def block(self, start, out, inputs=None, constant=None) -> None:
+        """Evaluate ``out`` (B, d, steps) from ``start`` (B, d), the state before its first step.
+
+        ``inputs`` (u) has shape (B, p, steps) (None without a gain); ``constant`` has shape
+        (d,) or is None. States of the closure that nothing drives are set to zero.
+        """
+        B, _, steps = out.shape
+        written = np.zeros(self.A.shape[0], dtype=bool)
+        for comp, outside, schur in self.components:
+            drives = []
+            nonzero = False
+            for i, deps in zip(comp, outside, strict=True):
+                term = None if self.gain is None else combine(self.gain[i], inputs)
+                touched = term is not None
+                if term is None:
+                    term = np.zeros((B, steps))
+                if constant is not None and constant[i] != 0.0:
+                    term += constant[i]
+                    touched = True
+                for j, a in deps:
+                    if written[j]:
+                        _add_delayed(term, a, out[:, j], start[:, j])
+                        touched = True
+                    elif np.any(start[:, j]):
+                        # A state that is zero throughout except for its start value.
+                        term[:, 0] += a * start[:, j]
+                        touched = True
+                drives.append(term)
+                nonzero = nonzero or touched or bool(np.any(start[:, i]))
+            if not nonzero:
+                out[:, comp] = 0.0
+                continue
+            written[comp] = True
+            if schur is None:
+                i = comp[0]
+                self.first_order(self.A[i, i], drives[0], start[:, i], out[:, i])
+                continue
+            T, Z, Zh = schur
+            v = np.einsum("ab,rbk->rak", Zh, np.stack(drives, axis=1))
+            w0 = start[:, comp] @ Zh.T
+            w = np.empty_like(v)
+            for r in range(len(comp) - 1, -1, -1):
+                term = v[:, r].copy()
+                for c in range(r + 1, len(comp)):
+                    if T[r, c] != 0.0:
+                        _add_delayed(term, T[r, c], w[:, c], w0[:, c])
+                self.first_order(T[r, r], term, w0[:, r], w[:, r])
+            out[:, comp] = np.einsum("ab,rbk->rak", Z, w).real
+
+
+def blocks(steps: int, block: int = BLOCK):
+    """The slices of ``range(steps)`` in blocks of ``block`` steps."""
+    return [slice(lo, min(lo + block, steps)) for lo in range(0, steps, block)]
+
+
 def linear_recursion(
     A: np.ndarray,
     start: np.ndarray,
@@ -104,73 +305,15 @@ def linear_recursion(
     ``start`` has shape (B, d) (B independent sequences); ``out`` has shape (B, d, steps) and
     receives y; ``inputs`` (u) has shape (B, p, steps) and ``gain`` shape (d, p), or both are
     None; ``constant`` has shape (d,) or is None. States that are not among ``wanted`` (nor
-    needed by them) are left untouched. Returns a boolean mask of the states that were written
-    (the others are identically zero or not wanted).
-
-    Exact up to rounding: a block-triangular permutation (the strongly connected components of
-    A's sparsity graph), a complex Schur form inside each component with more than one state,
-    and first-order recursions, by lfilter or by a cumulative sum where the pole is exactly 1.
-    When only the highest derivative is measured (the thesis's models) every component is a
-    single state; measuring position couples each axis into one component.
+    needed by them) are left untouched. Returns a boolean mask of the states that were written.
+    See :class:`LinearRecursion`; evaluated here in blocks of ``BLOCK`` steps, step by step
+    (the covariance, the one caller, keeps the numbers of the plain recursion to the bit).
     """
-    d = A.shape[0]
-    B, _, steps = out.shape
-    components = _topological_components(A)
-    if wanted is not None:
-        closure = np.zeros(d, dtype=bool)
-        closure[wanted] = True
-        depends = A != 0
-        while True:
-            grown = closure | depends[closure].any(axis=0)
-            if np.array_equal(grown, closure):
-                break
-            closure = grown
-        components = [c for c in components if closure[c].all()]
-    written = np.zeros(d, dtype=bool)
-
-    for comp in components:
-        members = set(comp.tolist())
-        drives = []
-        nonzero = False
-        for i in comp:
-            term = None if gain is None else combine(gain[i], inputs)
-            touched = term is not None
-            if term is None:
-                term = np.zeros((B, steps))
-            if constant is not None and constant[i] != 0.0:
-                term += constant[i]
-                touched = True
-            for j in np.flatnonzero(A[i]):
-                if j not in members and written[j]:
-                    _add_delayed(term, A[i, j], out[:, j], start[:, j])
-                    touched = True
-                elif j not in members and np.any(start[:, j]):
-                    # A state that is zero throughout except for its start value.
-                    term[:, 0] += A[i, j] * start[:, j]
-                    touched = True
-            drives.append(term)
-            nonzero = nonzero or touched or bool(np.any(start[:, i]))
-        if not nonzero:
-            continue
-        if len(comp) == 1:
-            i = comp[0]
-            _first_order(A[i, i], drives[0], start[:, i], out[:, i])
-            written[i] = True
-            continue
-        T, Z = scipy.linalg.schur(A[np.ix_(comp, comp)], output="complex")
-        Zh = Z.conj().T
-        v = np.einsum("ab,rbk->rak", Zh, np.stack(drives, axis=1))
-        w0 = start[:, comp] @ Zh.T
-        w = np.empty_like(v)
-        for r in range(len(comp) - 1, -1, -1):
-            term = v[:, r].copy()
-            for c in range(r + 1, len(comp)):
-                if T[r, c] != 0.0:
-                    _add_delayed(term, T[r, c], w[:, c], w0[:, c])
-            _first_order(T[r, r], term, w0[:, r], w[:, r])
-        out[:, comp] = np.einsum("ab,rbk->rak", Z, w).real
-        written[comp] = True
-    return written
+    plan = LinearRecursion(A, gain, wanted, rows=False)
+    for part in blocks(out.shape[2]):
+        plan.block(start, out[:, :, part], None if inputs is None else inputs[:, :, part], constant)
+        start = out[:, :, part.stop - 1]
+    return plan.closure
 
 
 def _sym_index(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -292,6 +435,30 @@ class Covariance:
         return np.linalg.eigvalsh(self.P)[:, -1]
 
 
+def independent_groups(A, K, HF, L_inv) -> list[tuple[np.ndarray, list[int]]]:
+    """The states and measurement components that form independent filters.
+
+    Two states, or a state and a measurement component, belong together when A, K or H F
+    couple them; two measurement components when the whitening L⁻¹ of S does. The thesis's
+    models on several axes give one group per axis. Returns (state indices, measurement
+    indices) per group, in order of their first state.
+    """
+    n, m = K.shape
+    link = np.zeros((n + m, n + m), dtype=bool)
+    link[:n, :n] = A != 0
+    link[:n, n:] = K != 0
+    link[n:, :n] = HF != 0
+    link[n:, n:] = L_inv != 0
+    ncomp, labels = scipy.sparse.csgraph.connected_components(
+        scipy.sparse.csr_array(link.astype(np.int8)), directed=False
+    )
+    groups = []
+    for c in sorted(range(ncomp), key=lambda c: int(np.flatnonzero(labels == c)[0])):
+        members = np.flatnonzero(labels == c)
+        groups.append((members[members < n], (members[members >= n] - n).tolist()))
+    return groups
+
+
 def constant_gain_tail(
     model: StateSpaceModel,
     K: np.ndarray,
@@ -310,29 +477,74 @@ def constant_gain_tail(
     recursion P[k] = A P[k-1] Aᵀ + C that :class:`Covariance` evaluates on first access.
     """
     F, Q, H, R = (np.asarray(a) for a in (model.F, model.Q, model.H, model.R))
-    m = model.m
     IKH = np.eye(model.n) - K @ H
     A = IKH @ F
     C = IKH @ Q @ IKH.T + K @ R @ K.T
-    z_tail = np.ascontiguousarray(zT[:, :, h:])  # every component's sequence contiguous
-    tail = xT[:, :, h:]
-    written = linear_recursion(A, xT[:, :, h - 1], tail, gain=K, inputs=z_tail)
-    tail[:, ~written] = 0.0
-    # ν[k] = z[k] - H F x[k-1], and NIS = |L⁻¹ ν|² with S = L Lᵀ.
-    x_previous = xT[:, :, h - 1 : -1]
     HF = H @ F
-    nu = nuT[:, :, h:]
-    for i in range(m):
-        predicted = combine(HF[i], x_previous)
-        if predicted is None:
-            nu[:, i] = z_tail[:, i]
-        else:
-            np.subtract(z_tail[:, i], predicted, out=nu[:, i])
-    L_inv = scipy.linalg.solve_triangular(np.linalg.cholesky(S), np.eye(m), lower=True)
-    nis_tail = nis_values[:, h:]
-    nis_tail[...] = 0.0
-    for i in range(m):
-        w = combine(L_inv[i], nu)
-        w *= w
-        nis_tail += w
+    # NIS = |L⁻¹ ν|² with S = L Lᵀ.
+    L_inv = scipy.linalg.solve_triangular(np.linalg.cholesky(S), np.eye(model.m), lower=True)
+    groups = [
+        (LinearRecursion(A, K, wanted=states), measured)
+        for states, measured in independent_groups(A, K, HF, L_inv)
+    ]
+    parts = [slice(h + p.start, h + p.stop) for p in blocks(xT.shape[2] - h)]
+
+    def one_group(plan, measured, part, z, nis):
+        """Steps ``part`` of one group: its states, its innovations, its share of the NIS."""
+        previous = slice(part.start - 1, part.stop - 1)
+        plan.block(xT[:, :, part.start - 1], xT[:, :, part], z)
+        # ν[k] = z[k] - H F x[k-1].
+        nu = nuT[:, :, part]
+        for i in measured:
+            predicted = combine(HF[i], xT[:, :, previous])
+            if predicted is None:
+                nu[:, i] = z[:, i]
+            else:
+                np.subtract(z[:, i], predicted, out=nu[:, i])
+        nis[...] = 0.0
+        for i in measured:
+            w = combine(L_inv[i], nu)
+            w *= w
+            nis += w
+
+    # Independent groups (one per axis in the thesis's models) run side by side, one thread
+    # each (NumPy, lfilter and BLAS release the GIL). Each group's numbers are the same
+    # whichever thread computes them, and the NIS shares are added in group order.
+    threads = len(groups) > 1 and len(parts) > 1 and THREADS > 1
+    shares = [np.empty((xT.shape[0], BLOCK)) for _ in groups[1:]]
+    with ThreadPoolExecutor(max_workers=THREADS) if threads else contextlib.nullcontext() as pool:
+        for part in parts:
+            z = np.ascontiguousarray(zT[:, :, part])  # every component's sequence contiguous
+            nis = nis_values[:, part]
+            own = [nis] + [share[:, : nis.shape[1]] for share in shares]
+            tasks = [
+                (one_group, plan, measured, part, z, out)
+                for (plan, measured), out in zip(groups, own, strict=True)
+            ]
+            if pool is None:
+                for task in tasks:
+                    task[0](*task[1:])
+            else:
+                for job in [pool.submit(*task) for task in tasks]:
+                    job.result()
+            for share in own[1:]:
+                nis += share
+    return A, 0.5 * (C + C.T)
+    # Independent groups (one per axis in the thesis's models) run side by side, one thread
+    # each (NumPy, lfilter and BLAS release the GIL); each group's numbers are the same
+    # whichever thread computes them, and the NIS shares are added in group order.
+    shares = [np.empty((xT.shape[0], BLOCK)) for _ in groups[1:]]
+    with ThreadPoolExecutor(max_workers=min(len(groups), 2)) as pool:
+        for part in parts:
+            z = np.ascontiguousarray(zT[:, :, part])
+            nis = nis_values[:, part]
+            own = [nis] + [share[:, : nis.shape[1]] for share in shares]
+            jobs = [
+                pool.submit(one_group, plan, measured, part, z, out)
+                for (plan, measured), out in zip(groups, own, strict=True)
+            ]
+            for job in jobs:
+                job.result()
+            for share in own[1:]:
+                nis += share
     return A, 0.5 * (C + C.T)
