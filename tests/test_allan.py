@@ -273,6 +273,22 @@ def test_cluster_noise_id_from_the_phase_equals_the_sequence_rule():
             assert allan.ci.identify_clusters(p, m, L) == allan.ci.identify_noise(y), m
 
 
+def test_stream_integrates_counts_in_float64_exactly(monkeypatch, tmp_path):
+    # An int16 phase is a sum of integers, exact in float64 below 2**53: the float64 path and
+    # the int64 one (forced by lowering the bound) must give the same numbers to the bit.
+    from imulib.allan import stream
+
+    counts = np.random.default_rng(14).integers(-3000, 3000, 40_000).astype(np.int16)
+    path = tmp_path / "counts.npy"
+    np.save(path, counts)
+    kwargs = dict(scale=0.061e-3 * 9.80665, chunk_samples=4096, cache_samples=8192)
+    fast = allan.adev_stream(path, 100.0, **kwargs)
+    monkeypatch.setattr(stream, "EXACT_IN_FLOAT64", 0)
+    exact = allan.adev_stream(path, 100.0, **kwargs)
+    for f in ("adev", "lo", "hi", "alpha", "edf", "n"):
+        np.testing.assert_array_equal(getattr(fast, f), getattr(exact, f))
+
+
 def test_threaded_adev_equals_serial(monkeypatch):
     # Long records share their τ between two threads; every number must be the serial one.
     from imulib.allan import deviation

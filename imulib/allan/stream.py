@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
@@ -27,6 +28,10 @@ from ._checks import (
 )
 from .ci import MIN_NOISE_ID_POINTS, ONE_SIGMA, NoiseIdAccumulator
 from .deviation import AllanDeviation, finish
+
+#: Integers up to this size are exact in float64 (2**53): an integer record whose phase
+#: cannot exceed it is integrated in float64, with the same numbers as in int64.
+EXACT_IN_FLOAT64 = 2**53
 
 #: Phase samples adev_stream keeps cached ahead of the current block by default (8 bytes
 #: each): lags up to this long are served without computing a chunk twice.
@@ -57,11 +62,17 @@ class _NpySource:
         self.dtype = dtype
         self._offset = self._f.tell()
 
-    def read(self, a: int, b: int) -> np.ndarray:
+    def read(self, a: int, b: int, buffer: np.ndarray | None = None) -> np.ndarray:
+        """Samples a..b-1, into ``buffer`` (of this dtype, at least b - a long) if given."""
         self._f.seek(self._offset + a * self.dtype.itemsize)
-        out = np.fromfile(self._f, dtype=self.dtype, count=b - a)
-        if out.size != b - a:
-            raise OSError(f"source: short read ({out.size} of {b - a} samples at index {a})")
+        if buffer is None:
+            out = np.fromfile(self._f, dtype=self.dtype, count=b - a)
+            got = out.size
+        else:
+            out = buffer[: b - a]
+            got = (self._f.readinto(out) or 0) // self.dtype.itemsize
+        if got != b - a:
+            raise OSError(f"source: short read ({got} of {b - a} samples at index {a})")
         return out
 
     def close(self) -> None:
@@ -81,7 +92,7 @@ class _ArraySource:
             raise TypeError(f"source must hold real numbers, got dtype {self.dtype}")
         self._arr = arr
 
-    def read(self, a: int, b: int) -> np.ndarray:
+    def read(self, a: int, b: int, buffer: np.ndarray | None = None) -> np.ndarray:
         return np.asarray(self._arr[a:b])
 
     def close(self) -> None:
@@ -115,17 +126,32 @@ class _StreamedPhase:
         self.bounds: list = [0] if self.integer else [0.0]
         self.bounds_f = np.zeros(1)
         self.cache: dict[int, np.ndarray] = {}
+        # Every chunk is computed into a buffer that is reused once the chunk leaves the
+        # cache, and read through one raw buffer: no fresh pages per chunk.
+        self._free: list[np.ndarray] = []
+        self._raw = np.empty(chunk, dtype=src.dtype)
+        # Integer phases are sums of integers; float64 holds them exactly below 2**53, and
+        # the same numbers come out as with int64 (then one multiplication by scale).
+        span = 0
+        if self.integer:
+            info = np.iinfo(src.dtype)
+            span = int(info.max) - int(info.min)
+        self._exact_in_float = self.integer and self.N * span < EXACT_IN_FLOAT64
 
-    def _cumulative(self, k: int, raw: np.ndarray | None = None) -> np.ndarray:
+    def _read(self, k: int) -> np.ndarray:
+        return self.src.read(k * self.C, min((k + 1) * self.C, self.N), self._raw)
+
+    def _buffer(self) -> np.ndarray:
+        return self._free.pop() if self._free else np.empty(self.C + 1)
+
+    def _cumulative(self, k: int, raw: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Z[j] = P[kC + j] for j = 0..n_k (the last one is the next boundary)."""
-        if raw is None:
-            raw = self.src.read(k * self.C, min((k + 1) * self.C, self.N))
         if self.integer:
             z = np.empty(raw.size + 1, dtype=np.int64)
             z[0] = self.bounds[k]
             np.subtract(raw, self.mu0, out=z[1:], dtype=np.int64)
         else:
-            z = np.empty(raw.size + 1)
+            z = np.empty(raw.size + 1) if out is None else out[: raw.size + 1]
             z[0] = self.bounds[k]
             np.multiply(raw, self.scale, out=z[1:], dtype=np.float64)
             z[1:] -= self.mu0
@@ -133,7 +159,7 @@ class _StreamedPhase:
         return z
 
     def scan(self, tick: Callable[[], None]) -> None:
-        first = self.src.read(0, min(self.C, self.N))
+        first = self._read(0)
         if self.integer:
             self.mu0 = int(np.rint(first.astype(np.float64).mean()))
         else:
@@ -141,11 +167,15 @@ class _StreamedPhase:
             ok = np.isfinite(vals)
             self.mu0 = float(vals[ok].mean()) if ok.any() else 0.0
         bad_count, bad_first = 0, -1
+        work = None if self.integer else self._buffer()
         for k in range(self.n_chunks):
-            raw = self.src.read(k * self.C, min((k + 1) * self.C, self.N))
-            if bad_count == 0:
-                end = self._cumulative(k, raw)[-1]
-                self.bounds.append(int(end) if self.integer else float(end))
+            raw = self._read(k)
+            if self.integer:
+                # The boundary is the chunk's exact sum: no cumulative sum is needed for it.
+                total = int(raw.sum(dtype=np.int64)) - self.mu0 * raw.size
+                self.bounds.append(self.bounds[k] + total)
+            elif bad_count == 0:
+                self.bounds.append(float(self._cumulative(k, raw, work)[-1]))
             if not self.integer and (bad_count or not math.isfinite(self.bounds[-1])):
                 bad = np.flatnonzero(~np.isfinite(raw))
                 if bad.size:
@@ -158,6 +188,8 @@ class _StreamedPhase:
                         "the float64 limit?); rescale the record"
                     )
             tick()
+        if work is not None:
+            self._free.append(work)
         if bad_count:
             raise nonfinite_error("source", bad_count, bad_first, self.N)
         if self.integer:
@@ -168,8 +200,19 @@ class _StreamedPhase:
     def chunk(self, k: int) -> np.ndarray:
         got = self.cache.get(k)
         if got is None:
-            z = self._cumulative(k)[:-1]
-            got = z * self.scale if self.integer else z
+            raw = self._read(k)
+            buf = self._buffer()
+            if self._exact_in_float:
+                got = buf[: raw.size]
+                got[0] = self.bounds[k]
+                np.subtract(raw[:-1], self.mu0, out=got[1:], dtype=np.float64)
+                np.cumsum(got, out=got)
+                got *= self.scale
+            elif self.integer:
+                got = buf[: raw.size]
+                np.multiply(self._cumulative(k, raw)[:-1], self.scale, out=got)
+            else:
+                got = self._cumulative(k, raw, buf)[:-1]
             self.cache[k] = got
         return got
 
@@ -185,10 +228,10 @@ class _StreamedPhase:
         # lag of up to `ahead` chunks is served without computing a chunk twice.
         keep = keep | set(range(block, min(block + self.ahead + 1, self.n_chunks)))
         for k in [k for k in self.cache if k not in keep]:
-            del self.cache[k]
+            self._free.append(self.cache.pop(k).base)
 
-    def window(self, a: int, b: int) -> np.ndarray:
-        """P[a:b] for 0 ≤ a < b ≤ N + 1."""
+    def window(self, a: int, b: int, out: np.ndarray | None = None) -> np.ndarray:
+        """P[a:b] for 0 ≤ a < b ≤ N + 1 (a view of the cache, or joined into ``out``)."""
         parts = []
         j = a
         while j < b:
@@ -201,7 +244,9 @@ class _StreamedPhase:
             hi = min(b - k * self.C, arr.size)
             parts.append(arr[lo:hi])
             j = k * self.C + hi
-        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate(parts, out=None if out is None else out[: b - a])
 
 
 def adev_stream(
@@ -365,15 +410,24 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
     accs = {int(m): NoiseIdAccumulator(N // int(m)) for m in ms}
     multiples = {m: [] for m in large}  # P at multiples of m: the few cluster sums of long τ
 
+    # Work arrays of each thread, reused from block to block (no fresh pages per τ and block).
+    local = threading.local()
+
+    def work(size: int) -> tuple[np.ndarray, np.ndarray]:
+        if getattr(local, "size", 0) < size:
+            local.size, local.arrays = size, (np.empty(size), np.empty(size))
+        return local.arrays
+
     def small_task(m: int, W: np.ndarray, i0: int) -> float:
         e = min(i0 + C + m, N + 1 - m)  # end of the cluster-sum indices this block needs
         if e <= i0:
             return 0.0
-        D = W[m : e - i0 + m] - W[: e - i0]
+        d_work, v_work = work(C + C // 2 + 1)
+        D = np.subtract(W[m : e - i0 + m], W[: e - i0], out=d_work[: e - i0])
         i1 = min(i0 + C, N + 1 - 2 * m)
         out = 0.0
         if i1 > i0:
-            v = D[m : m + i1 - i0] - D[: i1 - i0]
+            v = np.subtract(D[m : m + i1 - i0], D[: i1 - i0], out=v_work[: i1 - i0])
             out = dot(v, v)
         first = -(-i0 // m) * m
         stop = min(i0 + C, N - m + 1)
@@ -382,7 +436,7 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
         return out
 
     def large_task(A: np.ndarray, B: np.ndarray, Cw: np.ndarray) -> float:
-        v = Cw - B
+        v = np.subtract(Cw, B, out=work(C + C // 2 + 1)[1][: B.size])
         v -= B
         v += A
         return dot(v, v)
@@ -391,6 +445,7 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
     # nearly halve the wall time. Each τ's block sums are still added in block order, so the
     # result does not depend on scheduling.
     workers = max(1, min(2, os.cpu_count() or 1))
+    joined = np.empty(C + H + 1)  # the block's window when it spans two chunks (reused)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for blk in range(n_blocks):
             i0 = blk * C
@@ -403,7 +458,7 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
                         i0 + 2 * m, i1 + 2 * m
                     )
             phase.retain(keep, blk)
-            W = phase.window(i0, w_end)
+            W = phase.window(i0, w_end, out=joined)
             jobs = [(m, pool.submit(small_task, m, W, i0)) for m in small]
             for m in large:
                 i1 = min(i0 + C, N + 1 - 2 * m)
