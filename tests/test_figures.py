@@ -165,7 +165,8 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
         "fig, ax = plt.subplots(figsize=(4, 3), dpi=100)\n"
         "x = np.linspace(0, 1, 200)\n"
         "ax.plot(x, np.sin(6 * x), color=colour)\n"
-        "plotting.save_figure(fig, 'fig-x', figures_dir)"
+        # (assigned, not displayed: the copies below live in folders of their own)
+        "saved = plotting.save_figure(fig, 'fig-x', figures_dir)"
     )
     cells = [
         nbformat.v4.new_code_cell(
@@ -182,20 +183,50 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
     env.pop("IMULIB_FIGURE_LOG", None)
     env.pop("IMULIB_FIGURE_NUDGE", None)
 
-    def run(*extra, **more_env):
-        cmd = [sys.executable, "-m", "imulib.tooling.notebooks", "run", str(nb_path), *extra]
-        return subprocess.run(cmd, env={**env, **more_env}, capture_output=True, text=True,
-                              cwd=tmp_path, check=True)  # fmt: skip
+    def start(where, *extra, **more_env):
+        cmd = [
+            sys.executable,
+            "-m",
+            "imulib.tooling.notebooks",
+            "run",
+            str(where / nb_path.name),
+            *extra,
+        ]
+        return subprocess.Popen(cmd, env={**env, "IMULIB_FIGURES_DIR": str(where / "figures"),
+                                          **more_env},
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                cwd=where)  # fmt: skip
 
-    run()
-    figure = tmp_path / "figures" / "fig-x.png"
-    committed = figure.read_bytes(), nb_path.read_bytes()
-    nudged = run(IMULIB_FIGURE_NUDGE="1e-5")
-    assert (figure.read_bytes(), nb_path.read_bytes()) == committed
-    assert "kept     1 figure(s)" in nudged.stdout and nudged.stderr == ""
-    changed = run("-p", "colour", "C3")
-    assert re.search(r"changed  fig-x\.png: RMS [\d.]+ > 0\.25", changed.stdout), changed.stdout
-    assert figure.read_bytes() != committed[0] and nb_path.read_bytes() != committed[1]
+    def finish(proc):
+        stdout, stderr = proc.communicate()
+        assert proc.returncode == 0, stderr
+        return stdout, stderr
+
+    finish(start(tmp_path))
+    committed = (tmp_path / "figures" / "fig-x.png").read_bytes(), nb_path.read_bytes()
+    # The rerun with nudged floats and the real change each start from the committed state,
+    # in a copy of their own, side by side (each runner starts its own kernel).
+    copies = {}
+    for name in ("nudged", "changed"):
+        copies[name] = tmp_path / name
+        copies[name].mkdir()
+        shutil.copy(nb_path, copies[name])
+        shutil.copytree(tmp_path / "figures", copies[name] / "figures")
+    runs = {
+        "nudged": start(copies["nudged"], IMULIB_FIGURE_NUDGE="1e-5"),
+        "changed": start(copies["changed"], "-p", "colour", "C3"),
+    }
+    (nudged, nudged_err), (changed, _) = finish(runs["nudged"]), finish(runs["changed"])
+
+    def state(name):
+        return (copies[name] / "figures" / "fig-x.png").read_bytes(), (
+            copies[name] / nb_path.name
+        ).read_bytes()
+
+    assert state("nudged") == committed
+    assert "kept     1 figure(s)" in nudged and nudged_err == ""
+    assert re.search(r"changed  fig-x\.png: RMS [\d.]+ > 0\.25", changed), changed
+    assert state("changed")[0] != committed[0] and state("changed")[1] != committed[1]
 
 
 def test_rewrite_writes_a_change_within_the_tolerance(tmp_path, monkeypatch):

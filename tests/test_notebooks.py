@@ -112,8 +112,13 @@ def test_headless_jupyter_server_lists_the_kernel_and_runs_the_compendium(tmp_pa
             connection_file=str(tmp_path / "runtime" / f"kernel-{kernel['id']}.json")
         )
         kc.load_connection_file()
+        # A client without a kernel manager judges the kernel alive by its heartbeat, which
+        # by default must answer within 1 s: on a loaded machine a kernel still starting up
+        # misses that and the client reports "Kernel died before replying to kernel_info".
+        # Give the heartbeat, and the start-up, generous time instead.
+        kc.hb_channel.time_to_dead = 30.0
         kc.start_channels()
-        kc.wait_for_ready(timeout=60)
+        kc.wait_for_ready(timeout=300)
         # The chapter's own set-up (imports, style, parameters), then one figure saved: the
         # kernel a JupyterLab user gets runs the compendium. The whole chapter is executed
         # once per `make test`, by nbval, not again here.
