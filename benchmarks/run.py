@@ -18,6 +18,11 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   memory, at most 3x the file); reference: pandas ``read_csv`` + ``to_csv`` of the same text,
   which checks nothing (labels, field counts, int16 range, line numbers) and converts nothing.
 
+Each goal of issue 27 is judged on its case (``GOALS``): the run ends with the measured
+ratio, the target and met/missed, and for a missed goal what its profile says (``WHY_MISSED``);
+``--readme`` (``make bench``) puts both tables into the README. ``--only kalman,allan`` runs
+some groups alone (into ``--json``, the README untouched), for measuring one change.
+
 Prints a table (ratio = reference_seconds / seconds: > 1 means imulib is faster) and writes
 ``benchmarks/results.json``: a list of objects with ``name, n, seconds, reference_seconds,
 ratio, max_rel_diff, peak_mb``. ``max_rel_diff`` is the largest difference from the reference
@@ -97,6 +102,67 @@ def filterpy_batch(model, z, x0, P0):
     kf = filterpy_filter(model, x0, P0)
     means, *_ = kf.batch_filter(list(z.reshape(len(z), model.H.shape[0], 1)))
     return means[:, :, 0]
+
+
+#: The goals of issue 27, each judged on one case of the run: (case, what is measured, the
+#: target as text, the test). Ratios are reference_seconds / seconds (> 1: imulib faster).
+GOALS = (
+    ("kalman-cv-882472", "ratio", "≥ 1000× filterpy, diff ≤ 1e-12 of range",
+     lambda r: r["ratio"] >= 1000 and r["max_rel_diff"] <= 1e-12),
+    ("kalman-wiener-882472", "ratio", "≥ 1000× filterpy, diff ≤ 1e-12 of range",
+     lambda r: r["ratio"] >= 1000 and r["max_rel_diff"] <= 1e-12),
+    ("allan-882472", "time", "≤ 0.4× allantools oadev",
+     lambda r: r["seconds"] <= 0.4 * r["reference_seconds"]),
+    ("allan-month-stream", "seconds", "< 8 s, ≤ 300 MB",
+     lambda r: r["seconds"] < 8.0 and r["peak_mb"] <= 300),
+    ("decode-pololu-2M", "ratio", "≥ 1× pandas, ≤ 3× the file in memory",
+     lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]),
+)  # fmt: skip
+
+
+#: What the profile says about a goal when it is missed (printed, and put under the table).
+WHY_MISSED = {
+    "allan-month-stream": (
+        "Profile (a quarter of the month, 2**26 samples, 6.1 s CPU): second differences of the "
+        "18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags 16 %, "
+        "rebuilding phase chunks 19 % (the month rebuilds each chunk about 4 times: the lags "
+        "beyond the 128 MB cache read it again for each of their offsets m and 2m). The month "
+        "is about 25 s of CPU, so < 8 s on two cores needs about half of it: each chunk built "
+        "once (the three offsets of a long lag in one pass), the short lags in cache-sized "
+        "pieces, and the noise identification from lagged sums of level 0 instead of three "
+        "differenced sequences."
+    ),
+}
+
+
+def judge(results) -> list[dict]:
+    """Each goal of GOALS whose case is in ``results``: measured value, target, met or not."""
+    by_name = {r["name"]: r for r in results}
+    out = []
+    for name, measure, target, test in GOALS:
+        r = by_name.get(name)
+        if r is None:
+            continue
+        value = {
+            "ratio": f"{r['ratio']:.0f}× (diff {r['max_rel_diff']:.1e})"
+            if name.startswith("kalman")
+            else f"{r['ratio']:.2f}×",
+            "time": f"{r['seconds'] / r['reference_seconds']:.2f}× the time",
+            "seconds": f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB",
+        }[measure]
+        met = bool(test(r))
+        why = "" if met else WHY_MISSED.get(name, "")
+        out.append({"case": name, "measured": value, "target": target, "met": met, "why": why})
+    return out
+
+
+def goals_table(results) -> str:
+    lines = ["| goal (issue 27) | measured | target | |", "|---|---|---|---|"]
+    for g in judge(results):
+        verdict = "met" if g["met"] else "**missed**"
+        lines.append(f"| {g['case']} | {g['measured']} | {g['target']} | {verdict} |")
+    notes = [f"* {g['case']}: {g['why']}" for g in judge(results) if g["why"]]
+    return "\n".join(lines + ([""] + notes if notes else []))
 
 
 def row(name, n, seconds, reference_seconds, max_rel_diff, reference, **extra):
@@ -317,7 +383,7 @@ def write_readme(results, readme=HERE.parent / "README.md"):
     begin, end = "<!-- bench:begin -->", "<!-- bench:end -->"
     text = readme.read_text(encoding="utf-8")
     start, stop = text.index(begin), text.index(end) + len(end)
-    block = f"{begin}\n{markdown_table(results)}\n{end}"
+    block = f"{begin}\n{markdown_table(results)}\n\n{goals_table(results)}\n{end}"
     readme.write_text(text[:start] + block + text[stop:], encoding="utf-8")
 
 
@@ -329,6 +395,14 @@ def main(argv=None):
         "--from-json",
         action="store_true",
         help="only re-render the README table from benchmarks/results.json",
+    )
+    parser.add_argument(
+        "--only",
+        help="comma-separated groups to run (kalman, allan, logs, month); the others are "
+        "skipped and the README is not touched",
+    )
+    parser.add_argument(
+        "--json", type=Path, default=HERE / "results.json", help="where to write the results"
     )
     parser.add_argument("--month-child", choices=("stream", "memory"), help=argparse.SUPPRESS)
     parser.add_argument("--cli-child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
@@ -364,10 +438,23 @@ def main(argv=None):
     if args.from_json:
         write_readme(json.loads((HERE / "results.json").read_text()))
         return 0
+    groups = {"kalman", "allan", "logs", "month"}
+    if args.only:
+        wanted = {g.strip() for g in args.only.split(",")}
+        if not wanted <= groups:
+            parser.error(f"--only takes {sorted(groups)}, got {sorted(wanted - groups)}")
+        groups = wanted
+    if args.quick:
+        groups.discard("month")
     rng = np.random.default_rng(0)
-    results = kalman_cases((50_000, 882_472), rng) + allan_cases((50_000, 882_472), rng)
-    results += pololu_cases()
-    if not args.quick:
+    results = []
+    if "kalman" in groups:
+        results += kalman_cases((50_000, 882_472), rng)
+    if "allan" in groups:
+        results += allan_cases((50_000, 882_472), np.random.default_rng(1))
+    if "logs" in groups:
+        results += pololu_cases()
+    if "month" in groups:
         results += month_case()
     machine = f"{platform.machine()}, {platform.python_version()}, numpy {np.__version__}"
     print(f"machine: {machine}")
@@ -380,9 +467,15 @@ def main(argv=None):
             f"{r['name']:32} {r['n']:>11,} {r['seconds']:9.4f} {r['reference_seconds']:9.3f} "
             f"{r['ratio']:8.1f} {r['max_rel_diff']:13.2e} {r['peak_mb']:8.0f}"
         )
-    (HERE / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-    print(f"wrote {HERE / 'results.json'}")
-    if args.readme:
+    print()
+    for g in judge(results):
+        print(f"{g['case']:24} {g['measured']:28} target {g['target']:42} "
+              f"{'met' if g['met'] else 'MISSED'}")  # fmt: skip
+        if g["why"]:
+            print(f"    {g['why']}")
+    args.json.write_text(json.dumps(results, indent=1) + "\n")
+    print(f"wrote {args.json}")
+    if args.readme and not args.only:
         write_readme(results)
         print("updated the README's table")
     return 0
