@@ -446,18 +446,22 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
     # result does not depend on scheduling.
     workers = max(1, min(2, os.cpu_count() or 1))
     joined = np.empty(C + H + 1)  # the block's window when it spans two chunks (reused)
+
+    def needed(blk: int) -> set[int]:
+        """The chunks block ``blk`` reads: its window, and the long lags' windows ahead."""
+        i0 = blk * C
+        keep = phase.chunks_of(i0, max(min(i0 + C + H, N + 1), i0 + 1))
+        for m in large:
+            i1 = min(i0 + C, N + 1 - 2 * m)
+            if i1 > i0:
+                keep |= phase.chunks_of(i0 + m, i1 + m) | phase.chunks_of(i0 + 2 * m, i1 + 2 * m)
+        return keep
+
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for blk in range(n_blocks):
             i0 = blk * C
             w_end = max(min(i0 + C + H, N + 1), i0 + 1)
-            keep = phase.chunks_of(i0, w_end)
-            for m in large:
-                i1 = min(i0 + C, N + 1 - 2 * m)
-                if i1 > i0:
-                    keep |= phase.chunks_of(i0 + m, i1 + m) | phase.chunks_of(
-                        i0 + 2 * m, i1 + 2 * m
-                    )
-            phase.retain(keep, blk)
+            phase.retain(needed(blk), blk)
             W = phase.window(i0, w_end, out=joined)
             jobs = [(m, pool.submit(small_task, m, W, i0)) for m in small]
             for m in large:
@@ -471,6 +475,11 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
                 stop = min(i0 + C, N + 1)
                 if first < stop:
                     multiples[m].append(W[first - i0 : stop - i0 : m].copy())
+            if blk + 1 < n_blocks:
+                # While the threads work on this block, build the chunks the next one reads
+                # (the cache only grows here: this block's chunks stay until it is done).
+                for k in sorted(needed(blk + 1)):
+                    phase.chunk(k)
             for m, job in jobs:
                 sumsq[m] += job.result()
             tick()
