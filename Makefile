@@ -85,13 +85,16 @@ nbval: $(STAMP) data
 test: lint $(STAMP) data
 	@$(MAKE) --no-print-directory -j2 --output-sync=target test-chapters test-units
 
+# Each session ends with its ten slowest tests: where the time of `make test` goes.
+DURATIONS := --durations=10 --durations-min=1
+
 test-chapters: $(STAMP) data
 	@mkdir -p build/pytest
-	$(VENV)/bin/pytest $(NBVAL) -p no:cacheprovider --basetemp=build/pytest/chapters $(NOTEBOOKS) tests/test_figure_regression.py
+	$(VENV)/bin/pytest $(NBVAL) $(DURATIONS) -p no:cacheprovider --basetemp=build/pytest/chapters $(NOTEBOOKS) tests/test_figure_regression.py
 
 test-units: $(STAMP) data
 	@mkdir -p build/pytest
-	$(VENV)/bin/pytest --basetemp=build/pytest/units --ignore=tests/test_figure_regression.py tests
+	$(VENV)/bin/pytest $(DURATIONS) --basetemp=build/pytest/units --ignore=tests/test_figure_regression.py tests
 
 # Speed and memory against filterpy and allantools (not a test): benchmarks/results.json.
 bench: $(STAMP)
