@@ -109,7 +109,8 @@ class _StreamedPhase:
     ones next to it and cost one extra chunk read instead of a 2m-sample halo in memory.
 
     Centring: integer sources (counts) subtract the rounded mean count of the first chunk and
-    accumulate in int64, which is exact, before one multiplication by ``scale``; float sources
+    accumulate exactly (in float64 while no phase can reach 2**53, else in int64), before one
+    multiplication by ``scale``; float sources
     subtract the first chunk's mean. Both are exact for the Allan variance, which ignores a
     constant offset; the residual offset only makes P drift slowly.
     """
@@ -276,8 +277,8 @@ def adev_stream(
     ahead, rebuilt from the boundary phase (chunks up to 2**24 samples ahead stay cached, so
     only the few longest lags re-read the source). The per-τ sums of squares and the running
     sums of the lag-1 noise identification are accumulated across blocks; the τ of a block
-    are shared between two threads. Integer sources are centred and integrated in exact
-    int64 arithmetic before scaling.
+    are shared between two threads, while the main thread builds the next block's chunks.
+    Integer sources are centred and integrated in exact integer arithmetic before scaling.
 
     The same blockwise structure maps onto dask.array without change: ``P = da.cumsum(x -
     mu0)`` is a blockwise cumulative sum with a carried offset, and each τ is
