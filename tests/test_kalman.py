@@ -267,27 +267,19 @@ def test_blocked_first_order_equals_step_by_step(pole, runs, steps):
     assert not big[:, [0, 2]].any() and not big[:, 1, [0, -1]].any()  # nothing else written
 
 
-def test_axes_are_independent_groups_and_threads_change_nothing(monkeypatch):
-    # Each axis of the thesis's models is its own filter (A, K, H F and S do not couple the
-    # axes), so the constant-gain tail runs one axis per thread; the numbers must be those of
-    # the same groups run one after the other, bit for bit, over several blocks.
+def test_fast_path_does_not_depend_on_the_block_length(monkeypatch):
+    # The tail is evaluated block by block, each first-order recursion carrying its state
+    # across the boundary exactly: blocks of another length must give the same numbers
+    # to rounding (ragged last block included).
     from imulib.kalman import exact
 
-    model = thesis_ca(axes=3)
-    r = kalman.run(model, np.zeros((1000, 3)), x0=np.zeros(9), P0=np.eye(9))
-    F, H, K = np.asarray(model.F), np.asarray(model.H), r.K_steady
-    A = (np.eye(9) - K @ H) @ F
-    L_inv = np.linalg.inv(np.linalg.cholesky(r.S_steady))
-    groups = exact.independent_groups(A, K, H @ F, L_inv)
-    assert [g[0].tolist() for g in groups] == [[0, 1, 2], [3, 4, 5], [6, 7, 8]]
-    assert [g[1] for g in groups] == [[0], [1], [2]]
+    model = thesis_ca(axes=2)
     z, x0, P0 = data_for(model, 3 * exact.BLOCK + 123, seed=27)
-    monkeypatch.setattr(exact, "THREADS", 1)
-    serial = kalman.run(model, z, x0=x0, P0=P0)
-    monkeypatch.setattr(exact, "THREADS", 2)
-    threaded = kalman.run(model, z, x0=x0, P0=P0)
-    for name in ("x", "innovation", "nis"):
-        np.testing.assert_array_equal(getattr(threaded, name), getattr(serial, name))
+    default = kalman.run(model, z, x0=x0, P0=P0)
+    monkeypatch.setattr(exact, "BLOCK", 4096 + 16 * 7 + 3)
+    other = kalman.run(model, z, x0=x0, P0=P0)
+    assert_close_to_range(other.x, default.x, 1e-13)
+    np.testing.assert_allclose(other.nis, default.nis, rtol=1e-10)
 
 
 def test_steady_arrays_are_constant_after_convergence():

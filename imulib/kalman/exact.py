@@ -13,9 +13,9 @@ eigenvalue 1, not diagonalisable) is handled exactly.
 Speed (issue 27). The record is walked in blocks of ``BLOCK`` steps, so that every
 intermediate array stays in the cache; each first-order recursion runs as rows of ``ROW``
 steps evaluated by one matrix product and chained by pole^ROW (:func:`_first_order`), instead
-of one dependent multiply-add per step; and the groups of states that form independent
-filters (one per axis, :func:`independent_groups`) run on two threads. The results do not
-depend on the block length or the threads.
+of one dependent multiply-add per step. The results do not depend on the block length. (Two
+threads, one per axis, were measured too: their many small NumPy calls contend for the GIL,
+and they were slower than one.)
 
 Nothing here is public: :mod:`imulib.kalman.filter` is the only caller, and the tests reach it
 through ``run(..., method="steady-state")`` against ``method="recursive"``.
@@ -23,10 +23,7 @@ through ``run(..., method="steady-state")`` against ``method="recursive"``.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -77,9 +74,6 @@ ROW = 16
 #: product, m·n < 9216 for a matrix-vector one), whose thread wake-ups cost more than these
 #: small products, many times more on a loaded machine.
 _GEMM_ROWS = 512
-#: Threads the independent groups of the constant-gain tail share (both cores of the
-#: benchmark machine; 1 runs them one after the other, with the same numbers).
-THREADS = min(2, os.cpu_count() or 1)
 
 
 @functools.lru_cache(maxsize=64)
@@ -435,30 +429,6 @@ class Covariance:
         return np.linalg.eigvalsh(self.P)[:, -1]
 
 
-def independent_groups(A, K, HF, L_inv) -> list[tuple[np.ndarray, list[int]]]:
-    """The states and measurement components that form independent filters.
-
-    Two states, or a state and a measurement component, belong together when A, K or H F
-    couple them; two measurement components when the whitening L⁻¹ of S does. The thesis's
-    models on several axes give one group per axis. Returns (state indices, measurement
-    indices) per group, in order of their first state.
-    """
-    n, m = K.shape
-    link = np.zeros((n + m, n + m), dtype=bool)
-    link[:n, :n] = A != 0
-    link[:n, n:] = K != 0
-    link[n:, :n] = HF != 0
-    link[n:, n:] = L_inv != 0
-    ncomp, labels = scipy.sparse.csgraph.connected_components(
-        scipy.sparse.csr_array(link.astype(np.int8)), directed=False
-    )
-    groups = []
-    for c in sorted(range(ncomp), key=lambda c: int(np.flatnonzero(labels == c)[0])):
-        members = np.flatnonzero(labels == c)
-        groups.append((members[members < n], (members[members >= n] - n).tolist()))
-    return groups
-
-
 def constant_gain_tail(
     model: StateSpaceModel,
     K: np.ndarray,
@@ -483,68 +453,24 @@ def constant_gain_tail(
     HF = H @ F
     # NIS = |L⁻¹ ν|² with S = L Lᵀ.
     L_inv = scipy.linalg.solve_triangular(np.linalg.cholesky(S), np.eye(model.m), lower=True)
-    groups = [
-        (LinearRecursion(A, K, wanted=states), measured)
-        for states, measured in independent_groups(A, K, HF, L_inv)
-    ]
-    parts = [slice(h + p.start, h + p.stop) for p in blocks(xT.shape[2] - h)]
-
-    def one_group(plan, measured, part, z, nis):
-        """Steps ``part`` of one group: its states, its innovations, its share of the NIS."""
+    plan = LinearRecursion(A, K)
+    for part in blocks(xT.shape[2] - h):
+        part = slice(h + part.start, h + part.stop)
         previous = slice(part.start - 1, part.stop - 1)
+        z = np.ascontiguousarray(zT[:, :, part])  # every component's sequence contiguous
         plan.block(xT[:, :, part.start - 1], xT[:, :, part], z)
         # ν[k] = z[k] - H F x[k-1].
         nu = nuT[:, :, part]
-        for i in measured:
+        for i in range(model.m):
             predicted = combine(HF[i], xT[:, :, previous])
             if predicted is None:
                 nu[:, i] = z[:, i]
             else:
                 np.subtract(z[:, i], predicted, out=nu[:, i])
+        nis = nis_values[:, part]
         nis[...] = 0.0
-        for i in measured:
+        for i in range(model.m):
             w = combine(L_inv[i], nu)
             w *= w
             nis += w
-
-    # Independent groups (one per axis in the thesis's models) run side by side, one thread
-    # each (NumPy, lfilter and BLAS release the GIL). Each group's numbers are the same
-    # whichever thread computes them, and the NIS shares are added in group order.
-    threads = len(groups) > 1 and len(parts) > 1 and THREADS > 1
-    shares = [np.empty((xT.shape[0], BLOCK)) for _ in groups[1:]]
-    with ThreadPoolExecutor(max_workers=THREADS) if threads else contextlib.nullcontext() as pool:
-        for part in parts:
-            z = np.ascontiguousarray(zT[:, :, part])  # every component's sequence contiguous
-            nis = nis_values[:, part]
-            own = [nis] + [share[:, : nis.shape[1]] for share in shares]
-            tasks = [
-                (one_group, plan, measured, part, z, out)
-                for (plan, measured), out in zip(groups, own, strict=True)
-            ]
-            if pool is None:
-                for task in tasks:
-                    task[0](*task[1:])
-            else:
-                for job in [pool.submit(*task) for task in tasks]:
-                    job.result()
-            for share in own[1:]:
-                nis += share
-    return A, 0.5 * (C + C.T)
-    # Independent groups (one per axis in the thesis's models) run side by side, one thread
-    # each (NumPy, lfilter and BLAS release the GIL); each group's numbers are the same
-    # whichever thread computes them, and the NIS shares are added in group order.
-    shares = [np.empty((xT.shape[0], BLOCK)) for _ in groups[1:]]
-    with ThreadPoolExecutor(max_workers=min(len(groups), 2)) as pool:
-        for part in parts:
-            z = np.ascontiguousarray(zT[:, :, part])
-            nis = nis_values[:, part]
-            own = [nis] + [share[:, : nis.shape[1]] for share in shares]
-            jobs = [
-                pool.submit(one_group, plan, measured, part, z, out)
-                for (plan, measured), out in zip(groups, own, strict=True)
-            ]
-            for job in jobs:
-                job.result()
-            for share in own[1:]:
-                nis += share
     return A, 0.5 * (C + C.T)
