@@ -123,14 +123,16 @@ GOALS = (
 #: What the profile says about a goal when it is missed (printed, and put under the table).
 WHY_MISSED = {
     "allan-month-stream": (
-        "Profile (a quarter of the month, 2**26 samples, 6.1 s CPU): second differences of the "
-        "18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags 16 %, "
-        "rebuilding phase chunks 19 % (the month rebuilds each chunk about 4 times: the lags "
-        "beyond the 128 MB cache read it again for each of their offsets m and 2m). The month "
-        "is about 25 s of CPU, so < 8 s on two cores needs about half of it: each chunk built "
-        "once (the three offsets of a long lag in one pass), the short lags in cache-sized "
-        "pieces, and the noise identification from lagged sums of level 0 instead of three "
-        "differenced sequences."
+        "Profile (a quarter of the month, 2**26 samples, about 6 s of CPU): second differences "
+        "of the 18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags "
+        "16 %, building phase chunks 19 % (the month builds each chunk about 4 times: the lags "
+        "beyond the 128 MB cache read it again for their offsets m and 2m; the main thread now "
+        "builds the next block's chunks while the threads work). The month is about 27 s of "
+        "CPU (measured: 17.8 s wall, 252 MB; the previous code 21.0 s, 256 MB, same moment), "
+        "so < 8 s on two cores needs less than half of it: each chunk built once (the three "
+        "offsets of a long lag in one pass, not three), and the noise identification from "
+        "lagged sums of level 0 instead of three differenced sequences per τ. Splitting the "
+        "short lags into cache-sized pieces was measured and did not pay."
     ),
 }
 

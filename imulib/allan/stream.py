@@ -268,7 +268,7 @@ def adev_stream(
 
     Gives the same result as ``adev(np.load(path) * scale, rate_hz, taus)`` (to rounding,
     ~1e-12 relative) with bounded memory: a month at 100 Hz (2.6e8 int16 samples, octave τ
-    up to 7.8 days) took 22-33 s with 285 MB peak RSS on a shared 2-core machine.
+    up to 7.8 days) took 18 s (27 s of CPU) with 252 MB peak RSS on a shared 2-core machine.
 
     Two passes. The first checks the samples and stores the phase P at chunk boundaries.
     The second walks the record in blocks of C samples; for each τ = m/rate_hz the terms
