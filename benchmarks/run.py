@@ -193,7 +193,7 @@ def kalman_cases(sizes, rng):
         x0, P0 = np.zeros(n), np.eye(n)
         for size in sizes:
             z = rng.normal(0.0, 1e-2, (size, m)) + np.linspace(0, 0.05, size)[:, None]
-            t_imu, res = best_of(partial(kalman.run, model, z, x0=x0, P0=P0), 3)
+            t_imu, res = best_of(partial(kalman.run, model, z, x0=x0, P0=P0), 9)
             t_ref, ref = best_of(partial(filterpy_loop, model, z, x0, P0), 1)
             diff = range_rel_diff(res.x, ref)
             out.append(row(f"kalman-{label}-{size}", size, t_imu, t_ref, diff,
@@ -215,9 +215,9 @@ def allan_cases(sizes, rng):
     for size in sizes:
         x = rng.normal(0.0, 1.5e-3 * 9.80665, size)  # white noise, m/s², as the static stand-in
         rate = 100.0
-        t_imu, res = best_of(partial(allan.adev, x, rate, "octave", unit="m/s^2"), 5)
+        t_imu, res = best_of(partial(allan.adev, x, rate, "octave", unit="m/s^2"), 9)
         oadev = partial(allantools.oadev, x, rate=rate, data_type="freq", taus="octave")
-        t_ref, ref = best_of(oadev, 5)
+        t_ref, ref = best_of(oadev, 9)
         taus_ref, dev_ref = ref[0], ref[1]
         common = np.isin(np.round(res.tau_s * rate), np.round(taus_ref * rate))
         ref_common = np.isin(np.round(taus_ref * rate), np.round(res.tau_s * rate))
