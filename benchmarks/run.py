@@ -19,6 +19,11 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   memory, at most 3x the file); reference: pandas ``read_csv`` + ``to_csv`` of the same text,
   which checks nothing (labels, field counts, int16 range, line numbers) and converts nothing.
 
+Each goal of issue 27 is judged on its case (``GOALS``): the run ends with the measured
+ratio, the target and met/missed, and for a missed goal what its profile says (``WHY_MISSED``);
+``--readme`` (``make bench``) puts both tables into the README. ``--only kalman,allan`` runs
+some groups alone (into ``--json``, the README untouched), for measuring one change.
+
 Prints a table (ratio = reference_seconds / seconds: > 1 means imulib is faster) and writes
 ``benchmarks/results.json``: a list of objects with ``name, n, seconds, reference_seconds,
 ratio, max_rel_diff, peak_mb``. ``max_rel_diff`` is the largest difference from the reference
@@ -100,6 +105,69 @@ def filterpy_batch(model, z, x0, P0):
     return means[:, :, 0]
 
 
+#: The goals of issue 27, each judged on one case of the run: (case, what is measured, the
+#: target as text, the test). Ratios are reference_seconds / seconds (> 1: imulib faster).
+GOALS = (
+    ("kalman-cv-882472", "ratio", "≥ 1000× filterpy, diff ≤ 1e-12 of range",
+     lambda r: r["ratio"] >= 1000 and r["max_rel_diff"] <= 1e-12),
+    ("kalman-wiener-882472", "ratio", "≥ 1000× filterpy, diff ≤ 1e-12 of range",
+     lambda r: r["ratio"] >= 1000 and r["max_rel_diff"] <= 1e-12),
+    ("allan-882472", "time", "≤ 0.4× allantools oadev",
+     lambda r: r["seconds"] <= 0.4 * r["reference_seconds"]),
+    ("allan-month-stream", "seconds", "< 8 s, ≤ 300 MB",
+     lambda r: r["seconds"] < 8.0 and r["peak_mb"] <= 300),
+    ("decode-pololu-2M", "ratio", "≥ 1× pandas, ≤ 3× the file in memory",
+     lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]),
+)  # fmt: skip
+
+
+#: What the profile says about a goal when it is missed (printed, and put under the table).
+WHY_MISSED = {
+    "allan-month-stream": (
+        "Profile (a quarter of the month, 2**26 samples, about 6 s of CPU): second differences "
+        "of the 18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags "
+        "16 %, building phase chunks 19 % (the month builds each chunk about 4 times: the lags "
+        "beyond the 128 MB cache read it again for their offsets m and 2m; the main thread now "
+        "builds the next block's chunks while the threads work). The month is about 27 s of "
+        "CPU (measured: 17.8 s wall, 252 MB; the previous code 21.0 s, 256 MB, same moment), "
+        "so < 8 s on two cores needs less than half of it: each chunk built once (the three "
+        "offsets of a long lag in one pass, not three), and the noise identification from "
+        "lagged sums of level 0 instead of three differenced sequences per τ. Splitting the "
+        "short lags into cache-sized pieces was measured and did not pay."
+    ),
+}
+
+
+def judge(results) -> list[dict]:
+    """Each goal of GOALS whose case is in ``results``: measured value, target, met or not."""
+    by_name = {r["name"]: r for r in results}
+    out = []
+    for name, measure, target, test in GOALS:
+        r = by_name.get(name)
+        if r is None:
+            continue
+        value = {
+            "ratio": f"{r['ratio']:.0f}× (diff {r['max_rel_diff']:.1e})"
+            if name.startswith("kalman")
+            else f"{r['ratio']:.2f}×",
+            "time": f"{r['seconds'] / r['reference_seconds']:.2f}× the time",
+            "seconds": f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB",
+        }[measure]
+        met = bool(test(r))
+        why = "" if met else WHY_MISSED.get(name, "")
+        out.append({"case": name, "measured": value, "target": target, "met": met, "why": why})
+    return out
+
+
+def goals_table(results) -> str:
+    lines = ["| goal (issue 27) | measured | target | |", "|---|---|---|---|"]
+    for g in judge(results):
+        verdict = "met" if g["met"] else "**missed**"
+        lines.append(f"| {g['case']} | {g['measured']} | {g['target']} | {verdict} |")
+    notes = [f"* {g['case']}: {g['why']}" for g in judge(results) if g["why"]]
+    return "\n".join(lines + ([""] + notes if notes else []))
+
+
 def row(name, n, seconds, reference_seconds, max_rel_diff, reference, **extra):
     """One entry of results.json (ratio > 1: imulib is faster than the reference)."""
     return dict(name=name, n=n, seconds=seconds, reference_seconds=reference_seconds,
@@ -126,7 +194,7 @@ def kalman_cases(sizes, rng):
         x0, P0 = np.zeros(n), np.eye(n)
         for size in sizes:
             z = rng.normal(0.0, 1e-2, (size, m)) + np.linspace(0, 0.05, size)[:, None]
-            t_imu, res = best_of(partial(kalman.run, model, z, x0=x0, P0=P0), 3)
+            t_imu, res = best_of(partial(kalman.run, model, z, x0=x0, P0=P0), 9)
             t_ref, ref = best_of(partial(filterpy_loop, model, z, x0, P0), 1)
             diff = range_rel_diff(res.x, ref)
             out.append(row(f"kalman-{label}-{size}", size, t_imu, t_ref, diff,
@@ -148,9 +216,9 @@ def allan_cases(sizes, rng):
     for size in sizes:
         x = rng.normal(0.0, 1.5e-3 * 9.80665, size)  # white noise, m/s², as the static stand-in
         rate = 100.0
-        t_imu, res = best_of(partial(allan.adev, x, rate, "octave", unit="m/s^2"), 5)
+        t_imu, res = best_of(partial(allan.adev, x, rate, "octave", unit="m/s^2"), 9)
         oadev = partial(allantools.oadev, x, rate=rate, data_type="freq", taus="octave")
-        t_ref, ref = best_of(oadev, 5)
+        t_ref, ref = best_of(oadev, 9)
         taus_ref, dev_ref = ref[0], ref[1]
         common = np.isin(np.round(res.tau_s * rate), np.round(taus_ref * rate))
         ref_common = np.isin(np.round(taus_ref * rate), np.round(res.tau_s * rate))
@@ -435,7 +503,7 @@ def write_readme(results, readme=HERE.parent / "README.md"):
     begin, end = "<!-- bench:begin -->", "<!-- bench:end -->"
     text = readme.read_text(encoding="utf-8")
     start, stop = text.index(begin), text.index(end) + len(end)
-    block = f"{begin}\n{markdown_table(results)}\n{end}"
+    block = f"{begin}\n{markdown_table(results)}\n\n{goals_table(results)}\n{end}"
     readme.write_text(text[:start] + block + text[stop:], encoding="utf-8")
 
 
@@ -447,6 +515,14 @@ def main(argv=None):
         "--from-json",
         action="store_true",
         help="only re-render the README table from benchmarks/results.json",
+    )
+    parser.add_argument(
+        "--only",
+        help="comma-separated groups to run (kalman, allan, logs, month); the others are "
+        "skipped and the README is not touched",
+    )
+    parser.add_argument(
+        "--json", type=Path, default=HERE / "results.json", help="where to write the results"
     )
     parser.add_argument("--month-child", choices=("stream", "memory"), help=argparse.SUPPRESS)
     parser.add_argument("--cli-child", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
@@ -482,12 +558,25 @@ def main(argv=None):
     if args.from_json:
         write_readme(json.loads((HERE / "results.json").read_text()))
         return 0
+    groups = {"kalman", "allan", "logs", "track", "month"}
+    if args.only:
+        wanted = {g.strip() for g in args.only.split(",")}
+        if not wanted <= groups:
+            parser.error(f"--only takes {sorted(groups)}, got {sorted(wanted - groups)}")
+        groups = wanted
+    if args.quick:
+        groups.discard("month")
     rng = np.random.default_rng(0)
-    results = kalman_cases((50_000, 882_472), rng) + allan_cases((50_000, 882_472), rng)
-    results += pololu_cases()
-    results += read_log_memory_cases()
-    results += track_cases()
-    if not args.quick:
+    results = []
+    if "kalman" in groups:
+        results += kalman_cases((50_000, 882_472), rng)
+    if "allan" in groups:
+        results += allan_cases((50_000, 882_472), np.random.default_rng(1))
+    if "logs" in groups:
+        results += pololu_cases() + read_log_memory_cases()
+    if "track" in groups:
+        results += track_cases()
+    if "month" in groups:
         results += month_case()
     machine = f"{platform.machine()}, {platform.python_version()}, numpy {np.__version__}"
     print(f"machine: {machine}")
@@ -500,9 +589,15 @@ def main(argv=None):
             f"{r['name']:32} {r['n']:>11,} {r['seconds']:9.4f} {r['reference_seconds']:9.3f} "
             f"{r['ratio']:8.1f} {r['max_rel_diff']:13.2e} {r['peak_mb']:8.0f}"
         )
-    (HERE / "results.json").write_text(json.dumps(results, indent=1) + "\n")
-    print(f"wrote {HERE / 'results.json'}")
-    if args.readme:
+    print()
+    for g in judge(results):
+        print(f"{g['case']:24} {g['measured']:28} target {g['target']:42} "
+              f"{'met' if g['met'] else 'MISSED'}")  # fmt: skip
+        if g["why"]:
+            print(f"    {g['why']}")
+    args.json.write_text(json.dumps(results, indent=1) + "\n")
+    print(f"wrote {args.json}")
+    if args.readme and not args.only:
         write_readme(results)
         print("updated the README's table")
     return 0
