@@ -338,12 +338,8 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
     bad.sort()
     if bad and strict:
         raise LogFormatError(path, *bad[0])
-    # (Known defect, kept so that chapter 6's stored outputs hold: the sample numbers are
-    # looked up after the dropped samples are removed, so after a dropped packet they are one
-    # too high (LSM9DS0 path 4: 1078-1090 for 1077-1089). Fixing it changes chapter 6's
-    # numbers slightly; it needs the chapter re-executed with it.)
-    kept = line[keep]
-    renormalised = [int(kept[i]) for i in flips if keep[i] and i < kept.size]
+    # (flips index the file's samples: their numbers are line[i], dropped samples or not)
+    renormalised = [int(line[i]) for i in flips if keep[i]]
     plain = keep.copy()
     plain[flips] = False
     deviation = float(np.max(np.abs(norm[plain] - 1), initial=0.0))
