@@ -129,13 +129,15 @@ def prose_text(nb) -> str:
     return POWER.sub(_power, _strip("\n\n".join(cells)))
 
 
-def output_text(nb) -> str:
-    """The chapter's stored outputs and its parameters cell, as one text."""
+def output_text(nb, *, assert_cells: bool = False) -> str:
+    """The chapter's stored outputs and its parameters cell (and its assert cells), as one text."""
     chunks = []
     for cell in nb.cells:
         if cell.cell_type != "code":
             continue
-        if "parameters" in cell.get("metadata", {}).get("tags", []):
+        tags = cell.get("metadata", {}).get("tags", [])
+        asserts = assert_cells and re.search(r"^\s*assert\b", cell.source, re.M)
+        if "parameters" in tags or asserts:
             chunks.append(cell.source)
         for out in cell.get("outputs", []):
             if "text" in out:
@@ -228,19 +230,7 @@ def prose_numbers(markdown: str, skip_quantities: bool = True):
 
 def output_numbers(nb) -> set[float]:
     """Every number in the stored outputs, the parameters cell and the assert cells."""
-    chunks = []
-    for cell in nb.cells:
-        if cell.cell_type != "code":
-            continue
-        tags = cell.get("metadata", {}).get("tags", [])
-        if "parameters" in tags or re.search(r"^\s*assert\b", cell.source, re.M):
-            chunks.append(cell.source)
-        for out in cell.get("outputs", []):
-            if "text" in out:
-                chunks.append(out["text"])
-            for kind in ("text/plain", "text/markdown"):
-                chunks.append(out.get("data", {}).get(kind, ""))
-    text = POWER.sub(_power, "\n".join(chunks))
+    text = output_text(nb, assert_cells=True)
     values = set()
     for m in re.finditer(r"[−-]?\d+(?:,\d{3})*(?:\.\d+)?(?:e[-+]?\d+)?", text):
         try:
