@@ -55,6 +55,7 @@ __all__ = [
     "CalibrationResult",
     "six_position_reference",
     "six_position",
+    "check_orientations",
     "known_attitude",
     "multi_position",
 ]
@@ -393,6 +394,69 @@ def six_position(
         measurement_std=measurement_std,
         method="six-position",
     )
+
+
+def check_orientations(
+    means: Mapping, g_mps2: float = STANDARD_GRAVITY_MPS2, *, sources: Mapping | None = None
+) -> float:
+    """Refuse six averages that are not the six orientations; return cond([mean, 1]).
+
+    Each position must read more than g/2 along its axis with the right sign and less than
+    g/2 on the others, and no two positions may read the same (within 10⁻³ g). For six ideal
+    positions the matrix of [mean, 1] rows has condition number √2·g/√6 ≈ 5.7
+    (g = 9.81 m/s²); the same record six times makes it singular.
+
+    Parameters
+    ----------
+    means : mapping of str to array_like, shape (3,)
+        The average reading of each position of :data:`SIX_POSITIONS` (``"+x"`` …), m/s².
+    g_mps2 : float
+        Local gravity, m/s².
+    sources : mapping of str to str, optional
+        The file (or record) of each position, named in the error message.
+
+    Returns
+    -------
+    float
+        The condition number of the six [mean, 1] rows.
+
+    Raises
+    ------
+    ValueError
+        A position that does not point its axis up, or two that read the same.
+
+    Examples
+    --------
+    >>> means = dict(zip(SIX_POSITIONS, six_position_reference()))
+    >>> round(check_orientations(means), 2)
+    5.66
+    """
+    g = g_mps2
+    named = {p: f" ({sources[p]})" if sources else "" for p in means}
+    rows = np.array([[*m, 1.0] for m in means.values()])
+    cond = float(np.linalg.cond(rows))
+    problems = []
+    for position, m in means.items():
+        axis, sign = "xyz".index(position[1]), 1.0 if position[0] == "+" else -1.0
+        others = np.delete(np.abs(m), axis)
+        if not (sign * m[axis] > g / 2 and (others < g / 2).all()):
+            shown = ", ".join(f"{v:.3g}" for v in m)
+            problems.append(f"{position}{named[position]} reads ({shown}) m/s²")
+    names = list(means)
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            if np.allclose(means[a], means[b], rtol=0, atol=1e-3 * g):
+                both = f" ({sources[a]}, {sources[b]})" if sources else ""
+                problems.append(f"{a} and {b} read the same{both}")
+    if problems:
+        raise ValueError(
+            f"the six {'files' if sources else 'averages'} are not the six orientations "
+            "+x -x +y -y +z -z (axis up): "
+            + "; ".join(problems)
+            + f"; condition number of the [mean, 1] matrix {cond:.3g} (≈ 5.7 for six true "
+            "positions)"
+        )
+    return cond
 
 
 # --- many orientations ------------------------------------------------------------------------

@@ -43,6 +43,7 @@ __all__ = [
     "JITTER_RTOL",
     "RATE_RANGE_HZ",
     "resample_uniform",
+    "uniform_record",
     "JUMP_FACTOR",
     "RESAMPLE_FACTOR",
 ]
@@ -464,6 +465,96 @@ def resample_uniform(t, x, rate_hz: float, *, max_factor: float = RESAMPLE_FACTO
         )
     grid = t[0] + np.arange(int(count)) / rate_hz
     return np.interp(grid, t, x)
+
+
+def uniform_record(t, x, sampling: Sampling, how: str = "refuse", *, source=None, option=None):
+    """The samples an analysis that assumes uniform sampling may use, their rate, and a sentence.
+
+    The Allan variance assumes uniform sampling (NIST SP 1065 §5.2). A uniform record is
+    returned as it is; otherwise ``how`` decides: ``"refuse"`` raises, ``"longest-segment"``
+    keeps the longest stretch without a gap (an interval over :data:`GAP_FACTOR` nominal
+    intervals), which must itself be uniform, and ``"resample"`` interpolates linearly onto a
+    uniform grid at the nominal rate (:func:`resample_uniform`), which smooths the shortest τ.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,) or None
+        Sample times, s (not used, and may be None, when ``sampling.uniform``).
+    x : numpy.ndarray, shape (N,)
+        The samples.
+    sampling : Sampling
+        The record's sampling (:func:`describe_sampling`).
+    how : {"refuse", "longest-segment", "resample"}
+        What to do with a record that is not uniform.
+    source : str or path, optional
+        The record's name, to start an error message with.
+    option : str, optional
+        How the caller spells ``how`` (the command line's ``--irregular``), for the remedy an
+        error message names; default ``how='…'``.
+
+    Returns
+    -------
+    x : numpy.ndarray
+        The samples to analyse.
+    rate_hz : float
+        Their rate, Hz.
+    decision : str
+        What was done, in a sentence for the report.
+
+    Raises
+    ------
+    ValueError
+        A record that is not uniform with ``how="refuse"``, a longest segment that is not
+        uniform either, or a resampling grid :func:`resample_uniform` refuses.
+    """
+    rate = sampling.nominal_rate_hz
+    if sampling.uniform:
+        return x, rate, f"uniform sampling: analysed at {rate:.9g} Hz"
+    where = f"{source}: " if source is not None else ""
+
+    def use(choice):
+        return f"{option} {choice}" if option else f"how={choice!r}"
+
+    if how == "refuse":
+        raise ValueError(
+            f"{where}the Allan variance needs uniform sampling, and this record is not: "
+            f"{sampling.summary().removeprefix('sampling: ')}. Use {use('longest-segment')} "
+            f"(the longest stretch without a gap) or {use('resample')} (linear "
+            f"interpolation onto a {rate:.6g} Hz grid, which smooths the shortest τ)"
+        )
+    if how == "resample":
+        resampled = resample_uniform(t, x, rate)  # refuses a grid > 10x the samples
+        return (
+            resampled,
+            rate,
+            (
+                f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
+                f"({resampled.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
+                "interpolation averages neighbours, so σ at the shortest τ is biased low"
+            ),
+        )
+    if how != "longest-segment":
+        raise ValueError(f"how must be refuse, longest-segment or resample, got {how!r}")
+    cuts = np.flatnonzero(np.diff(t) > GAP_FACTOR / rate) + 1
+    starts, stops = np.r_[0, cuts], np.r_[cuts, t.size]
+    k = int(np.argmax(stops - starts))
+    lo, hi = int(starts[k]), int(stops[k])
+    seg = describe_sampling(t[lo:hi], resolution_s=sampling.resolution_s or None)
+    if not seg.uniform:
+        raise ValueError(
+            f"{where}even the longest segment without a gap (samples {lo}-{hi - 1}) is not "
+            f"uniform: {seg.summary().removeprefix('sampling: ')}; use {use('resample')}"
+        )
+    return (
+        x[lo:hi],
+        seg.nominal_rate_hz,
+        (
+            f"analysed the longest segment without a gap: samples {lo}-{hi - 1} of {t.size} "
+            f"({hi - lo} samples, t = {t[lo]:.6g}-{t[hi - 1]:.6g} s) at "
+            f"{seg.nominal_rate_hz:.9g} Hz; "
+            f"{len(starts)} segment(s) in all"
+        ),
+    )
 
 
 #: Smallest share of intervals in each group, and smallest ratio of the groups' medians, for

@@ -707,3 +707,15 @@ def test_stream_bad_input(tmp_path):
         allan.adev_stream(12345, 1.0)
     with pytest.raises(TypeError, match="progress"):
         allan.adev_stream(p, 1.0, allow_counts=True, progress="bar")
+
+
+def test_fit_warnings_flag_too_few_taus_and_thin_clusters():
+    # 3 samples give one τ (n = 2 terms): both warnings. Overlapping ADEV at m samples per
+    # cluster has n = N - 2m + 1 terms: for N = 1000, m = 496 gives n = 9 < 10, m = 16 gives 969.
+    x = np.random.default_rng(1).normal(size=1000)
+    tiny = allan.fit_warnings(allan.adev(x[:3], 10.0), 3)
+    assert len(tiny) == 2 and tiny[0].startswith("only 1 averaging time(s) from 3 samples")
+    m = np.array([1, 2, 4, 8, 16])
+    assert allan.fit_warnings(allan.adev(x, 10.0, m / 10.0), 1000) == []
+    (thin,) = allan.fit_warnings(allan.adev(x, 10.0, np.r_[m, 496] / 10.0), 1000)
+    assert thin.startswith("1 τ value(s) rest on fewer than 10 terms (τ ≥ 49.6 s: n = 9 … 9)")

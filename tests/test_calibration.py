@@ -19,6 +19,7 @@ from scipy.linalg import rq
 
 from imulib.calibration import (
     SIX_POSITIONS,
+    check_orientations,
     known_attitude,
     multi_position,
     six_position,
@@ -96,6 +97,19 @@ def test_six_position_reference_is_plus_g_on_the_up_axis():
     assert SIX_POSITIONS == ("+x", "-x", "+y", "-y", "+z", "-z")
     np.testing.assert_array_equal(ref[4], [0, 0, G])  # z up reads +1 g
     np.testing.assert_array_equal(ref[1], [-G, 0, 0])
+
+
+def test_check_orientations_refuses_swapped_or_repeated_positions():
+    g = STANDARD_GRAVITY_MPS2
+    ideal = dict(zip(SIX_POSITIONS, six_position_reference(g), strict=True))
+    # six ideal positions: the [±g e_j, 1] rows have condition number √2·g/√6 (closed form)
+    assert check_orientations(ideal, g) == pytest.approx(math.sqrt(2) * g / math.sqrt(6))
+    swapped = ideal | {"+x": ideal["-x"], "-x": ideal["+x"]}
+    files = {p: f"{p}.log" for p in SIX_POSITIONS}
+    with pytest.raises(ValueError, match=r"files are not the six .*\+x \(\+x\.log\) reads"):
+        check_orientations(swapped, g, sources=files)
+    with pytest.raises(ValueError, match="averages are not .*-y and -z read the same"):
+        check_orientations(ideal | {"-z": ideal["-y"]}, g)
 
 
 def test_six_position_recovers_simulated_errors_within_four_standard_errors():

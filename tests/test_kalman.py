@@ -655,3 +655,14 @@ def test_steady_state_bad_input():
 def test_docstring_examples():
     failures, _ = doctest.testmod(imulib.kalman, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert failures == 0
+
+
+def test_precision_warnings_flag_a_p0_or_q_beyond_float64():
+    # float64 keeps ~16 digits: P0 or Q per step over 1e12 × r is flagged, with the ratio.
+    model = constant_acceleration(0.1, 1e-3, 1e-2, axes=1)
+    assert kalman.precision_warnings(model, 1.0, 1e-3) == []
+    (p0,) = kalman.precision_warnings(model, 1e300, 1e-3, names=("--p0", "--q"))
+    assert p0.startswith("--p0 1e+300 is 1e+302 × the measurement variance r = 0.01")
+    noisy = constant_acceleration(0.1, 1e300, 1e-2, axes=1)
+    (q,) = kalman.precision_warnings(noisy, 1.0, 1e300)
+    assert q.startswith("q 1e+300 gives a process noise per step")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from imulib.sampling import GAP_FACTOR, describe_sampling
+from imulib.sampling import GAP_FACTOR, describe_sampling, uniform_record
 
 
 def test_uniform_record_from_timestamps():
@@ -81,3 +81,24 @@ def test_real_minimu9_log_rate_is_its_mean_not_its_median():
     assert s.nominal_rate_hz == pytest.approx(s.mean_rate_hz, rel=1e-3)
     assert s.nominal_rate_hz == pytest.approx(149.6, abs=0.05) == df.attrs["rate_hz"]
     assert s.verdict == "jitter" and s.jitter_s > s.resolution_s  # 3.7 ms against a 1 ms clock
+
+
+def test_uniform_record_refuses_keeps_the_longest_segment_or_resamples():
+    # 10 Hz with one gap of 0.5 s (4 samples missing) after sample 29; 70 samples after it.
+    t = np.r_[np.arange(30), 34 + np.arange(70)] / 10
+    x = np.arange(t.size, dtype=float)
+    sampling = describe_sampling(t)
+    with pytest.raises(ValueError, match="rec: the Allan variance needs uniform sampling.*"
+                       "--irregular longest-segment"):  # fmt: skip
+        uniform_record(t, x, sampling, source="rec", option="--irregular")
+    with pytest.raises(ValueError, match="how='resample'"):
+        uniform_record(t, x, sampling)
+    seg, rate, decision = uniform_record(t, x, sampling, "longest-segment")
+    np.testing.assert_array_equal(seg, x[30:])  # the 70 samples after the gap, not the 30
+    assert rate == pytest.approx(10.0) and "samples 30-99 of 100" in decision
+    res, rate, decision = uniform_record(t, x, sampling, "resample")
+    # 0.0 … 10.3 s at 10 Hz is 104 samples; x is linear in t on each side, interpolated across
+    assert res.size == 104 and rate == pytest.approx(10.0) and "4 of them fill gaps" in decision
+    np.testing.assert_allclose(res[[0, 29, 31, 103]], [0.0, 29.0, 29.4, 99.0])
+    head = x[:10]
+    assert uniform_record(None, head, describe_sampling(t[:10]))[0] is head  # uniform: as it is

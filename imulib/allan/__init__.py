@@ -70,7 +70,14 @@ from imulib.units import STANDARD_GRAVITY_MPS2
 from .ci import ONE_SIGMA
 from .deviation import AllanDeviation, adev, adev_nonoverlapping
 from .stream import adev_stream
-from .terms import NoiseTerm, NoiseTerms, gauss_markov_adev, noise_terms, theoretical_adev
+from .terms import (
+    NoiseTerm,
+    NoiseTerms,
+    fit_warnings,
+    gauss_markov_adev,
+    noise_terms,
+    theoretical_adev,
+)
 
 __all__ = [
     "ONE_SIGMA",
@@ -81,6 +88,7 @@ __all__ = [
     "adev",
     "adev_nonoverlapping",
     "adev_stream",
+    "fit_warnings",
     "gauss_markov_adev",
     "noise_terms",
     "theoretical_adev",

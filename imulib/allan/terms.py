@@ -529,3 +529,53 @@ def _fit_terms(tau, dev, lo, hi, which: str):
             value[k] = 0.0
             unc[k] = math.sqrt(math.sqrt(infl) / col[j])
     return value, unc, chi2, dof
+
+
+# Fewer τ values than terms in the fit, or clusters at the longest τ, make terms unidentifiable.
+_MIN_TAUS = 5
+_MIN_CLUSTERS = 10
+
+
+def fit_warnings(result: AllanDeviation, n_samples: int) -> list[str]:
+    """What makes the noise terms read off ``result`` unreliable, one sentence each.
+
+    Five terms (Q, N, B, K, R) need at least five τ values to be told apart, and a τ that
+    rests on fewer than ten terms of the overlapping estimator has a wide interval (few
+    equivalent degrees of freedom, :mod:`imulib.allan.ci`).
+
+    Parameters
+    ----------
+    result : AllanDeviation
+        The curve the terms are read from.
+    n_samples : int
+        The number of samples it was computed from (for the message).
+
+    Returns
+    -------
+    list of str
+        The warnings; empty for a curve the terms can be read from.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from imulib.allan import adev
+    >>> fit_warnings(adev(np.random.default_rng(0).normal(size=3), 10.0), 3)[0][:37]
+    'only 1 averaging time(s) from 3 sampl'
+    """
+    warnings = []
+    n_taus = int(result.tau_s.size)
+    if n_taus < _MIN_TAUS:
+        warnings.append(
+            f"only {n_taus} averaging time(s) from {n_samples} samples: five noise terms "
+            f"(Q, N, B, K, R) need at least {_MIN_TAUS} τ values to be told apart; the terms "
+            "below are not identified by these data"
+        )
+    few = np.flatnonzero(np.asarray(result.n) < _MIN_CLUSTERS)
+    if few.size:
+        warnings.append(
+            f"{few.size} τ value(s) rest on fewer than {_MIN_CLUSTERS} terms (τ ≥ "
+            f"{result.tau_s[few[0]]:.4g} s: n = {int(result.n[few[0]])} … "
+            f"{int(result.n[few[-1]])}); their intervals are wide and the noise terms read "
+            "there are unreliable"
+        )
+    return warnings

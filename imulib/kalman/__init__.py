@@ -37,7 +37,14 @@ D. Pınar, MSc thesis, Başkent University, 2017, §4.1, eqs. 4.5-4.13 and Figs.
 """
 
 from .consistency import NEESResult, NISResult, WhitenessResult, nees, nis, whiteness
-from .filter import GAIN_CHANGE_RTOL, KalmanBatchResult, KalmanResult, run, run_many
+from .filter import (
+    GAIN_CHANGE_RTOL,
+    KalmanBatchResult,
+    KalmanResult,
+    precision_warnings,
+    run,
+    run_many,
+)
 from .steady import SteadyState, gain_convergence_step, steady_state
 
 __all__ = [
@@ -51,6 +58,7 @@ __all__ = [
     "gain_convergence_step",
     "nees",
     "nis",
+    "precision_warnings",
     "run",
     "run_many",
     "steady_state",

@@ -530,3 +530,60 @@ def run_many(
 # --------------------------------------------------------------------------------------------
 # Steady state
 # --------------------------------------------------------------------------------------------
+
+
+# float64 keeps ~16 digits: a P0 this many times the measurement variance loses them all in
+# the first update P − K H P (Bar-Shalom et al. 2001, §5.2.3 on the Joseph form's motivation).
+_P0_PRECISION_RATIO = 1e12
+
+
+def precision_warnings(
+    model: StateSpaceModel, p0: float, q: float, *, names=("P0", "q")
+) -> list[str]:
+    """Warn where float64 cannot carry the filter: P0 or Q far above the measurement variance.
+
+    float64 keeps about 16 digits. A P0 (or a process noise per step) over 10¹² times the
+    smallest measurement variance r makes the first update subtract numbers that differ in
+    their 16th digit: the covariance loses its precision, and with such a Q the filter just
+    follows z (Bar-Shalom et al. 2001, §5.2.3).
+
+    Parameters
+    ----------
+    model : StateSpaceModel
+        The model the filter runs (its ``R`` and per-step ``Q``).
+    p0 : float
+        The initial covariance, × identity.
+    q : float
+        The process noise spectral density the model was built with (for the message).
+    names : (str, str)
+        How the caller spells ``p0`` and ``q`` in the messages (the CLI: ``--p0``, ``--q``).
+
+    Returns
+    -------
+    list of str
+        The warnings; empty for a plausible P0 and q.
+
+    Examples
+    --------
+    >>> from imulib.models import constant_acceleration
+    >>> model = constant_acceleration(0.1, 1e-3, 1e-2)
+    >>> precision_warnings(model, 1.0, 1e-3), precision_warnings(model, 1e300, 1e-3)[0][:25]
+    ([], 'P0 1e+300 is 1e+302 × the')
+    """
+    p0_name, q_name = names
+    r_min = float(np.min(np.diag(model.R)))
+    warnings = []
+    ratio = p0 / r_min
+    if ratio > _P0_PRECISION_RATIO:
+        warnings.append(
+            f"{p0_name} {p0:g} is {ratio:.3g} × the measurement variance r = {r_min:g}: the "
+            "first update subtracts numbers that differ in their 16th digit and the covariance "
+            "loses its precision; a P0 a few orders of magnitude above r is uninformative enough"
+        )
+    q_step = float(np.max(np.diag(model.Q)))
+    if q_step / r_min > _P0_PRECISION_RATIO:
+        warnings.append(
+            f"{q_name} {q:g} gives a process noise per step of up to {q_step:.3g}, "
+            f"{q_step / r_min:.3g} × r: the filter loses precision (and just follows z)"
+        )
+    return warnings
