@@ -5,6 +5,10 @@ result in ``df.attrs["sampling"]`` (and the nominal rate in ``df.attrs["rate_hz"
 command of :mod:`imulib.cli` prints its verdict and uses its numbers, so that no consumer
 re-derives a rate of its own.
 
+:func:`uniform_record` is the one place that decides what an analysis assuming uniform sampling
+(the Allan variance) may use of a record that is not: refuse it, its longest segment without a
+gap, or a linear resampling.
+
 Definitions (intervals ``dt = diff(t_s)``):
 
 * **gap**: an interval longer than :data:`GAP_FACTOR` nominal intervals (samples missing);

@@ -1,0 +1,395 @@
+"""What every ``imulib`` sub-command shares: errors, input reading, option checks, outputs.
+
+Inputs are only read (:func:`read_input`: any format of :func:`imulib.read_log`, or a CSV
+with a header row); outputs are checked before any work (:func:`check_outputs`) and written
+by :mod:`imulib.files` (:func:`writing`): all of a command's or none, never over a file that
+exists. Reports go to standard error, ``--json`` results to standard output
+(:func:`print_json`). A :class:`CliError` exits with status 1, a :class:`UsageError` with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import os
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..channels import channel_problems
+from ..files import OutputExists, Outputs
+from ..inputs import STDIN, read_table
+from ..logs import FORMATS, _fields_for, read_log
+from ..sampling import Sampling, check_nominal_rate_hz, describe_sampling
+
+_SENSOR_OPTIONS = ("accel", "gyro", "mag")
+
+
+class CliError(Exception):
+    """A failure to report on stderr with exit status 1."""
+
+
+class UsageError(CliError):
+    """A command line that cannot be right whatever the data: exit status 2, like argparse."""
+
+
+# --- files: inputs are only read; outputs are checked first and written atomically ----------
+
+FIGURE_FORMATS = (".png", ".pdf", ".svg")
+# Metadata that would make two runs' bytes differ.
+_NO_DATES = {".png": {"Software": None}, ".pdf": {"CreationDate": None}, ".svg": {"Date": None}}
+
+
+def input_file(path) -> Path:
+    if os.fspath(path) == STDIN:  # standard input: the readers read it
+        return Path(path)
+    path = Path(path)
+    if not path.exists():
+        raise CliError(f"file not found: {path}")
+    if path.is_dir():
+        raise CliError(f"{path}: is a directory, not a file")
+    if not os.access(path, os.R_OK):
+        raise CliError(f"{path}: not readable (permission denied)")
+    return path
+
+
+def check_outputs(args, inputs, **outputs) -> dict:
+    """Check every output path before any work: {option: Path or None}.
+
+    Refused: an output that is one of the inputs, the same path twice, an existing file
+    without ``--force``, a directory, a missing or unwritable parent directory, a suffix the
+    option cannot write.
+    """
+    checked, seen = {}, {}
+    inputs = [Path(p).resolve() for p in inputs]
+    for option, (value, suffixes) in outputs.items():
+        if value is None:
+            checked[option] = None
+            continue
+        path = Path(value)
+        resolved = path.resolve()
+        flag = "-o" if option == "output" else f"--{option}"
+        if resolved in inputs:
+            raise CliError(f"{path}: is an input of this command; refusing to overwrite it")
+        if resolved in seen:
+            raise CliError(f"{path}: given for both {seen[resolved]} and {flag}")
+        seen[resolved] = flag
+        parent = resolved.parent
+        if path.is_dir():
+            raise CliError(f"{path}: is a directory; give a file name")
+        if path.suffix.lower() not in suffixes:
+            raise CliError(f"{path}: {flag} writes {', '.join(suffixes)} files")
+        if not parent.is_dir():
+            raise CliError(f"{path}: directory {parent} does not exist")
+        if not os.access(parent, os.W_OK):
+            raise CliError(f"{path}: cannot write in {parent} (permission denied)")
+        if path.exists() and not args.force:
+            raise CliError(f"{path}: exists; use --force to overwrite it")
+        if path.suffix.lower() == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+            raise CliError(f"{path}: writing Parquet needs pyarrow, which is not installed "
+                           "(pip install pyarrow, or write .csv)")  # fmt: skip
+        checked[option] = path
+    return checked
+
+
+@contextmanager
+def writing(args):
+    """The outputs of one command (:class:`imulib.files.Outputs`): all written to temporary
+    files, then moved into place together, never over a file that appeared meanwhile unless
+    ``--force``; a failure or a signal leaves none of them."""
+    try:
+        with Outputs(overwrite=args.force) as outputs:
+            yield outputs
+    except OutputExists as e:
+        raise CliError(f"{e.filename}: {e.strerror}") from None
+    except OSError as e:  # the move itself failed (a directory made there meanwhile, say)
+        target = e.filename2 or e.filename
+        if target is None:
+            raise
+        raise CliError(f"{target}: could not be moved into place ({e.strerror or e})") from None
+
+
+def write(outputs: Outputs, path: Path, write) -> None:
+    """``write(tmp)`` the content of ``path``; name ``path`` (not the temporary) on failure."""
+    try:
+        tmp = outputs.path(path)
+    except OSError as e:
+        raise CliError(f"{path}: cannot write there ({e.strerror or e})") from None
+    try:
+        write(tmp)
+    except OSError as e:  # a full disk, say
+        raise CliError(f"{path}: could not be written ({e.strerror or e})") from None
+
+
+_CSV_ROWS = 20_000  # rows formatted at a time by write_table (a few MB of text)
+
+
+def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> None:
+    """Write ``frame`` as one of ``outputs``; floats as their shortest exact repr (they read
+    back bit for bit: no %.9g, which made 100 timestamps after 11.6 days of uptime 11)."""
+    if kwargs == {"index": False} and all(d == np.float64 for d in frame.dtypes):
+        write(outputs, path, lambda tmp: write_table(frame, tmp))
+    else:
+        write(outputs, path, lambda tmp: frame.to_csv(tmp, **kwargs))
+
+
+def write_table(frame: pd.DataFrame, path: Path) -> None:
+    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same text as
+    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory, and faster
+    (25 s against 33 s for the bench's 2 million rows of 7 columns)."""
+    columns = [frame[c].to_numpy() for c in frame.columns]
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(map(str, frame.columns)) + "\n")
+        for start in range(0, len(frame), _CSV_ROWS):
+            text = [_reprs(col[start : start + _CSV_ROWS]) for col in columns]
+            fh.write("\n".join(map(",".join, zip(*text, strict=True))))
+            fh.write("\n")
+
+
+def _reprs(values: np.ndarray) -> list:
+    text = list(map(repr, values.tolist()))
+    for i in np.flatnonzero(np.isnan(values)):
+        text[i] = ""
+    return text
+
+
+# --- input ---------------------------------------------------------------------------------
+
+
+def positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def rate_option(text: str) -> float:
+    try:
+        return check_nominal_rate_hz(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_input_options(p, *, sensor_options=True):
+    p.add_argument(
+        "--format", choices=("csv", *FORMATS), help="input format (default: csv for *.csv)"
+    )
+    p.add_argument("--rate", type=rate_option, metavar="HZ",
+                   help="sample rate in Hz: needed for logs without timestamps; with timestamps "
+                        "it must agree with them")  # fmt: skip
+    p.add_argument("--columns", help="column names of a 'columns' log, comma-separated")
+    p.add_argument("--lenient", action="store_true", help="skip bad lines and report them")
+    p.add_argument("--sensor", help="board of a robot-mat file: LSM9DS0, MPU6050RM3100, …")
+    for role in _SENSOR_OPTIONS if sensor_options else ():
+        example = {"accel": "LSM303D-accel", "gyro": "L3GD20H-gyro", "mag": "LSM303D-mag"}[role]
+        p.add_argument(f"--{role}", metavar="SENSOR", help=f"{role} sensor, e.g. {example}")
+        p.add_argument(f"--{role}-full-scale", type=positive, metavar="FS")
+
+
+def _sensor_kwargs(args):
+    out = {}
+    for role in _SENSOR_OPTIONS:
+        if getattr(args, role, None):
+            out[role] = getattr(args, role)
+        fs = getattr(args, f"{role}_full_scale", None)
+        if fs is not None:
+            out[f"{role}_full_scale"] = int(fs) if float(fs).is_integer() else fs
+    return out
+
+
+def _format_options(args, fmt) -> list | None:
+    """Refuse (usage error) the input options that ``fmt`` would ignore, and bad ``--columns``;
+    return the column names of a ``columns`` log."""
+    columns = None
+    used = {"csv": set(), "robot-mat": {"--sensor", "--lenient"}}.get(fmt)
+    if used is None:  # a read_log text format: the sensors of the fields it has
+        if fmt == "columns":
+            if not args.columns:
+                raise UsageError("--format columns needs --columns NAME,NAME,... (every column)")
+            columns = [c.strip() for c in args.columns.split(",")]
+        try:
+            fields = _fields_for(fmt, columns, True)
+        except ValueError as e:
+            raise UsageError(f"--columns {args.columns!r}: {e}") from None
+        roles = {f.role for f in fields if f.role}
+        used = {"--lenient", "--columns"} if fmt == "columns" else {"--lenient"}
+        used |= {f"--{r}{s}" for r in roles for s in ("", "-full-scale")}
+    given = ["--columns", "--lenient", "--sensor"]
+    given += [f"--{r}{s}" for r in _SENSOR_OPTIONS for s in ("", "-full-scale")]
+    given = [o for o in given if getattr(args, o[2:].replace("-", "_"), None) not in (None, False)]
+    ignored = [o for o in given if o not in used]
+    if ignored:
+        takes = ", ".join(sorted(used)) or "none of them"
+        raise UsageError(
+            f"{', '.join(ignored)}: not used by --format {fmt} (it takes {takes}); "
+            "leave it out rather than have it ignored"
+        )
+    return columns
+
+
+def read_input(path, args, progress_label=None) -> pd.DataFrame:
+    """Read a log or CSV; ``df.attrs["sampling"]`` always holds its :class:`Sampling`."""
+    path = input_file(path)
+    fmt = args.format or ("csv" if path.suffix.lower() == ".csv" else None)
+    if fmt is None:
+        raise CliError(f"{path}: give --format (one of csv, {', '.join(FORMATS)})")
+    columns = _format_options(args, fmt)
+    if fmt == "csv":
+        df = read_table(path)  # the header's columns exactly; errors name the file and line
+        if len(df) == 0:
+            raise CliError(f"{path}: no data rows")
+        try:
+            if "t_s" in df:
+                t = numeric_column(df, "t_s", path)
+                sampling = describe_sampling(t, rate_hz=args.rate, line=df.attrs["line"])
+            elif args.rate is not None:
+                t = np.arange(len(df)) / args.rate
+                sampling = describe_sampling(t, rate_hz=args.rate, timestamped=False)
+            else:
+                raise CliError(f"{path}: no time column t_s; give --rate HZ")
+        except ValueError as e:
+            raise CliError(f"{path}: {e}") from None
+        df.attrs["sampling"] = sampling
+        df.attrs["rate_hz"] = sampling.nominal_rate_hz
+        return df
+    if fmt == "robot-mat":
+        if not args.sensor:
+            raise CliError(
+                f"{path}: robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
+            )
+        return read_log(path, fmt, sensor=args.sensor, rate_hz=args.rate, strict=not args.lenient)
+    progress = Progress(progress_label, not args.quiet) if progress_label else None
+    return read_log(
+        path, fmt, rate_hz=args.rate, strict=not args.lenient, columns=columns,
+        progress=progress, **_sensor_kwargs(args),
+    )  # fmt: skip
+
+
+def numeric_column(df: pd.DataFrame, name: str, path) -> np.ndarray:
+    if name not in df:
+        raise CliError(f"{path}: no column {name!r}; columns are {', '.join(map(str, df.columns))}")
+    x = pd.to_numeric(df[name], errors="coerce").to_numpy(dtype=np.float64)
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        line = int(df.attrs["line"][bad[0]]) if "line" in df.attrs else int(bad[0]) + 2
+        raise CliError(
+            f"{path}, line {line}, field {name!r}: {bad.size} non-numeric or missing value(s); "
+            "nothing is dropped silently: clean the file or use a log format with --lenient"
+        )
+    return x
+
+
+def sample_times(df: pd.DataFrame, sampling: Sampling) -> np.ndarray:
+    if "t_s" in df:
+        return df["t_s"].to_numpy(dtype=np.float64)
+    return np.arange(len(df)) / sampling.nominal_rate_hz
+
+
+# --- reporting -----------------------------------------------------------------------------
+
+
+def _json_safe(value):
+    if isinstance(value, Sampling):
+        return _json_safe(value.to_dict())
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        return _json_safe(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def print_json(obj) -> None:
+    json.dump(_json_safe(obj), sys.stdout, allow_nan=False)
+    sys.stdout.write("\n")
+
+
+def report_input(df, args, name=None) -> Sampling:
+    """Print what was skipped and the sampling verdict (stderr); return the Sampling."""
+    prefix = f"imulib: {name}: " if name else "imulib: "
+    skipped = df.attrs.get("skipped", [])
+    sampling = df.attrs["sampling"]
+    if not args.quiet:
+        if skipped:
+            lines = ", ".join(str(s["line"]) for s in skipped[:20])
+            more = f" (+{len(skipped) - 20} more)" if len(skipped) > 20 else ""
+            print(f"{prefix}skipped {len(skipped)} bad line(s): {lines}{more}", file=sys.stderr)
+        print(f"{prefix}{sampling.summary()}", file=sys.stderr)
+        for note in df.attrs.get("notes", []):  # what a reader normalised (robot-mat: q)
+            print(f"{prefix}{note}", file=sys.stderr)
+    return sampling
+
+
+def warn(warnings: list, message: str) -> None:
+    """A plausibility warning: always on stderr (even with --quiet) and in --json."""
+    warnings.append(message)
+    print(f"imulib: warning: {message}", file=sys.stderr)
+
+
+def channel_warnings(df, columns, warnings: list) -> list:
+    """Warn about saturated and dead channels (:func:`imulib.channels.channel_problems`)."""
+    for problem in channel_problems(df, columns):
+        warn(warnings, problem)
+    return warnings
+
+
+class Progress:
+    """A one-line progress bar on stderr, only on a terminal and without --quiet."""
+
+    def __init__(self, label, enabled):
+        self.label, self.enabled, self.last = label, enabled and sys.stderr.isatty(), -1
+
+    def __call__(self, fraction):
+        if not self.enabled:
+            return
+        pct = int(100 * fraction)
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+            if pct >= 100:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def pyplot():
+    """pyplot on the file-only Agg backend, in the compendium's style (imported on demand:
+    decode and --json runs need no Matplotlib)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import use_style
+
+    use_style()
+    return plt
+
+
+def save_figure(outputs: Outputs, fig, path: Path):
+    from ..plotting import close
+
+    suffix = path.suffix.lower()
+    try:
+        write(outputs, path, lambda tmp: fig.savefig(tmp, format=suffix[1:],
+                                                     metadata=_NO_DATES[suffix]))  # fmt: skip
+    finally:
+        close(fig)
+
+
+def figure_title(text: str) -> str:
+    """A file name as a figure title: its ``$`` are not Matplotlib mathtext."""
+    return text.replace("$", r"\$")
