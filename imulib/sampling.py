@@ -474,42 +474,31 @@ def resample_uniform(t, x, rate_hz: float, *, max_factor: float = RESAMPLE_FACTO
 def uniform_record(t, x, sampling: Sampling, how: str = "refuse", *, source=None, option=None):
     """The samples an analysis that assumes uniform sampling may use, their rate, and a sentence.
 
-    The Allan variance assumes uniform sampling (NIST SP 1065 §5.2). A uniform record is
-    returned as it is; otherwise ``how`` decides: ``"refuse"`` raises, ``"longest-segment"``
-    keeps the longest stretch without a gap (an interval over :data:`GAP_FACTOR` nominal
-    intervals), which must itself be uniform, and ``"resample"`` interpolates linearly onto a
-    uniform grid at the nominal rate (:func:`resample_uniform`), which smooths the shortest τ.
+    The Allan variance assumes uniform sampling (NIST SP 1065 §5.2). A uniform record is used as
+    it is; otherwise ``how`` decides: ``"refuse"`` raises, ``"longest-segment"`` keeps the
+    longest stretch without a gap (itself uniform, or it raises), ``"resample"`` interpolates
+    linearly onto a grid at the nominal rate (:func:`resample_uniform`; it smooths the shortest τ).
 
     Parameters
     ----------
-    t : array_like, shape (N,) or None
-        Sample times, s (not used, and may be None, when ``sampling.uniform``).
-    x : numpy.ndarray, shape (N,)
-        The samples.
+    t, x : numpy.ndarray, shape (N,)
+        Sample times (s; may be None for a uniform record) and the samples.
     sampling : Sampling
         The record's sampling (:func:`describe_sampling`).
     how : {"refuse", "longest-segment", "resample"}
-        What to do with a record that is not uniform.
-    source : str or path, optional
-        The record's name, to start an error message with.
-    option : str, optional
-        How the caller spells ``how`` (the command line's ``--irregular``), for the remedy an
-        error message names; default ``how='…'``.
+    source, option : str, optional
+        The record's name, to start an error message with; how the caller spells ``how`` in
+        the remedy a message names (the command line's ``--irregular``; default ``how='…'``).
 
     Returns
     -------
-    x : numpy.ndarray
-        The samples to analyse.
-    rate_hz : float
-        Their rate, Hz.
-    decision : str
-        What was done, in a sentence for the report.
+    (x, rate_hz, decision) : (numpy.ndarray, float, str)
+        The samples to analyse, their rate (Hz), and what was done (a sentence).
 
     Raises
     ------
     ValueError
-        A record that is not uniform with ``how="refuse"``, a longest segment that is not
-        uniform either, or a resampling grid :func:`resample_uniform` refuses.
+        Not uniform with ``how="refuse"``, nor its longest segment, or a grid too large.
     """
     rate = sampling.nominal_rate_hz
     if sampling.uniform:
@@ -528,15 +517,12 @@ def uniform_record(t, x, sampling: Sampling, how: str = "refuse", *, source=None
         )
     if how == "resample":
         resampled = resample_uniform(t, x, rate)  # refuses a grid > 10x the samples
-        return (
-            resampled,
-            rate,
-            (
-                f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
-                f"({resampled.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
-                "interpolation averages neighbours, so σ at the shortest τ is biased low"
-            ),
+        decision = (
+            f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
+            f"({resampled.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
+            "interpolation averages neighbours, so σ at the shortest τ is biased low"
         )
+        return resampled, rate, decision
     if how != "longest-segment":
         raise ValueError(f"how must be refuse, longest-segment or resample, got {how!r}")
     cuts = np.flatnonzero(np.diff(t) > GAP_FACTOR / rate) + 1
@@ -549,16 +535,12 @@ def uniform_record(t, x, sampling: Sampling, how: str = "refuse", *, source=None
             f"{where}even the longest segment without a gap (samples {lo}-{hi - 1}) is not "
             f"uniform: {seg.summary().removeprefix('sampling: ')}; use {use('resample')}"
         )
-    return (
-        x[lo:hi],
-        seg.nominal_rate_hz,
-        (
-            f"analysed the longest segment without a gap: samples {lo}-{hi - 1} of {t.size} "
-            f"({hi - lo} samples, t = {t[lo]:.6g}-{t[hi - 1]:.6g} s) at "
-            f"{seg.nominal_rate_hz:.9g} Hz; "
-            f"{len(starts)} segment(s) in all"
-        ),
+    decision = (
+        f"analysed the longest segment without a gap: samples {lo}-{hi - 1} of {t.size} "
+        f"({hi - lo} samples, t = {t[lo]:.6g}-{t[hi - 1]:.6g} s) at {seg.nominal_rate_hz:.9g} "
+        f"Hz; {len(starts)} segment(s) in all"
     )
+    return x[lo:hi], seg.nominal_rate_hz, decision
 
 
 #: Smallest share of intervals in each group, and smallest ratio of the groups' medians, for
