@@ -5,6 +5,10 @@ result in ``df.attrs["sampling"]`` (and the nominal rate in ``df.attrs["rate_hz"
 command of :mod:`imulib.cli` prints its verdict and uses its numbers, so that no consumer
 re-derives a rate of its own.
 
+:func:`uniform_record` is the one place that decides what an analysis assuming uniform sampling
+(the Allan variance) may use of a record that is not: refuse it, its longest segment without a
+gap, or a linear resampling.
+
 Definitions (intervals ``dt = diff(t_s)``):
 
 * **gap**: an interval longer than :data:`GAP_FACTOR` nominal intervals (samples missing);
@@ -43,6 +47,7 @@ __all__ = [
     "JITTER_RTOL",
     "RATE_RANGE_HZ",
     "resample_uniform",
+    "uniform_record",
     "JUMP_FACTOR",
     "RESAMPLE_FACTOR",
 ]
@@ -464,6 +469,78 @@ def resample_uniform(t, x, rate_hz: float, *, max_factor: float = RESAMPLE_FACTO
         )
     grid = t[0] + np.arange(int(count)) / rate_hz
     return np.interp(grid, t, x)
+
+
+def uniform_record(t, x, sampling: Sampling, how: str = "refuse", *, source=None, option=None):
+    """The samples an analysis that assumes uniform sampling may use, their rate, and a sentence.
+
+    The Allan variance assumes uniform sampling (NIST SP 1065 §5.2). A uniform record is used as
+    it is; otherwise ``how`` decides: ``"refuse"`` raises, ``"longest-segment"`` keeps the
+    longest stretch without a gap (itself uniform, or it raises), ``"resample"`` interpolates
+    linearly onto a grid at the nominal rate (:func:`resample_uniform`; it smooths the shortest τ).
+
+    Parameters
+    ----------
+    t, x : numpy.ndarray, shape (N,)
+        Sample times (s; may be None for a uniform record) and the samples.
+    sampling : Sampling
+        The record's sampling (:func:`describe_sampling`).
+    how : {"refuse", "longest-segment", "resample"}
+    source, option : str, optional
+        The record's name, to start an error message with; how the caller spells ``how`` in
+        the remedy a message names (the command line's ``--irregular``; default ``how='…'``).
+
+    Returns
+    -------
+    (x, rate_hz, decision) : (numpy.ndarray, float, str)
+        The samples to analyse, their rate (Hz), and what was done (a sentence).
+
+    Raises
+    ------
+    ValueError
+        Not uniform with ``how="refuse"``, nor its longest segment, or a grid too large.
+    """
+    rate = sampling.nominal_rate_hz
+    if sampling.uniform:
+        return x, rate, f"uniform sampling: analysed at {rate:.9g} Hz"
+    where = f"{source}: " if source is not None else ""
+
+    def use(choice):
+        return f"{option} {choice}" if option else f"how={choice!r}"
+
+    if how == "refuse":
+        raise ValueError(
+            f"{where}the Allan variance needs uniform sampling, and this record is not: "
+            f"{sampling.summary().removeprefix('sampling: ')}. Use {use('longest-segment')} "
+            f"(the longest stretch without a gap) or {use('resample')} (linear "
+            f"interpolation onto a {rate:.6g} Hz grid, which smooths the shortest τ)"
+        )
+    if how == "resample":
+        resampled = resample_uniform(t, x, rate)  # refuses a grid > 10x the samples
+        decision = (
+            f"resampled by linear interpolation onto a uniform {rate:.9g} Hz grid "
+            f"({resampled.size} samples from {t.size}; {sampling.missing} of them fill gaps); "
+            "interpolation averages neighbours, so σ at the shortest τ is biased low"
+        )
+        return resampled, rate, decision
+    if how != "longest-segment":
+        raise ValueError(f"how must be refuse, longest-segment or resample, got {how!r}")
+    cuts = np.flatnonzero(np.diff(t) > GAP_FACTOR / rate) + 1
+    starts, stops = np.r_[0, cuts], np.r_[cuts, t.size]
+    k = int(np.argmax(stops - starts))
+    lo, hi = int(starts[k]), int(stops[k])
+    seg = describe_sampling(t[lo:hi], resolution_s=sampling.resolution_s or None)
+    if not seg.uniform:
+        raise ValueError(
+            f"{where}even the longest segment without a gap (samples {lo}-{hi - 1}) is not "
+            f"uniform: {seg.summary().removeprefix('sampling: ')}; use {use('resample')}"
+        )
+    decision = (
+        f"analysed the longest segment without a gap: samples {lo}-{hi - 1} of {t.size} "
+        f"({hi - lo} samples, t = {t[lo]:.6g}-{t[hi - 1]:.6g} s) at {seg.nominal_rate_hz:.9g} "
+        f"Hz; {len(starts)} segment(s) in all"
+    )
+    return x[lo:hi], seg.nominal_rate_hz, decision
 
 
 #: Smallest share of intervals in each group, and smallest ratio of the groups' medians, for
