@@ -29,7 +29,7 @@ fails when a bound number and its value disagree at the precision the prose give
 fragment or an output pattern does not match exactly once, and when a quantity is bound to
 nothing. Chapters not yet bound list their unbound quantities under ``pending`` (a ratchet,
 like the baseline below): that pins the text, not the value. A chapter without an entry in
-that file (chapter 6) keeps the older, looser check below for its quantities too. The mutation
+that file keeps the older, looser check below for its quantities too. The mutation
 test scales every quantity of a chapter's prose by 1.37, one at a time, and asserts that the
 check fails on each.
 
