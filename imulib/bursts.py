@@ -22,6 +22,9 @@ _BURST_MIN_SHARE = 0.1
 _BURST_MIN_RATIO = 2.5
 #: Smallest share of the variance of log(dt) between the two groups (Otsu's separability).
 _BURST_MIN_SEPARATION = 0.7
+#: The two groups are found on at most this many evenly spread intervals (all of them in a
+#: shorter record), so that a long record's intervals are not copied: see the docstring.
+BURST_SAMPLE = 200_000
 
 
 def burst_structure(dt_s) -> dict | None:
@@ -32,6 +35,12 @@ def burst_structure(dt_s) -> dict | None:
     least 10 % of the intervals, the long group's median is at least 2.5 times the short one's,
     and the split explains at least 70 % of the variance of log(dt) (two distinct modes, not one
     broad one). A burst is a run of samples joined by short intervals.
+
+    Memory: the groups, their medians and the threshold come from every interval of a record of
+    up to :data:`BURST_SAMPLE` intervals, and from that many evenly spread ones of a longer
+    record (the sorted logarithms and their sums would otherwise be four more copies of the
+    intervals); the burst count and the duration always use every interval, a boolean and a
+    sum at a time.
 
     Returns
     -------
@@ -48,7 +57,8 @@ def burst_structure(dt_s) -> dict | None:
     >>> b["bursts"], round(b["mean_burst_samples"], 2), round(b["short_share"], 3)
     (200, 3.0, 0.668)
     """
-    dt = np.asarray(dt_s, float)
+    intervals = np.asarray(dt_s, float)
+    dt = intervals[:: intervals.size // BURST_SAMPLE + 1]
     dt = dt[dt > 0]
     if dt.size < 20:
         return None
@@ -73,9 +83,8 @@ def burst_structure(dt_s) -> dict | None:
         or separation < _BURST_MIN_SEPARATION
     ):
         return None
-    starts = np.asarray(dt_s, float) > threshold  # a long interval starts a new burst
-    bursts = int(starts.sum()) + 1
-    duration = float(np.sum(dt_s))
+    bursts = int(np.count_nonzero(intervals > threshold)) + 1  # a long interval starts one
+    duration = float(np.sum(intervals))
     return {
         "short_median_s": float(np.median(short)),
         "long_median_s": float(np.median(long_)),
@@ -84,6 +93,6 @@ def burst_structure(dt_s) -> dict | None:
         "short_share": float(share),
         "separation": separation,
         "bursts": bursts,
-        "mean_burst_samples": (len(dt_s) + 1) / bursts,
+        "mean_burst_samples": (intervals.size + 1) / bursts,
         "burst_rate_hz": bursts / duration if duration > 0 else float("nan"),
     }
