@@ -71,6 +71,7 @@ __all__ = [
     "quat_exp",
     "quat_to_matrix",
     "quat_from_accel",
+    "tilt_angle",
     "tilt_error",
     "skew",
     "heading_model",
@@ -136,17 +137,30 @@ def quat_from_accel(f) -> np.ndarray:
     return quat_exp(axis / s * np.arctan2(s, c))
 
 
+def _up_rotation(q_est, q_true):
+    """(the true up, the axis-times-sine taking it onto the estimated up, the angle between them)
+    in sensor axes: navigation z is row 2 of each R."""
+    up_est = quat_to_matrix(q_est)[..., 2, :]
+    up_true = quat_to_matrix(q_true)[..., 2, :]
+    cross = np.cross(up_true, up_est)
+    angle = np.arctan2(np.linalg.norm(cross, axis=-1), np.sum(up_true * up_est, axis=-1))
+    return cross, angle
+
+
+def tilt_angle(q_est, q_true) -> np.ndarray:
+    """Tilt error angle, rad: the angle between the estimated and the true "up" (navigation z
+    in the sensor's axes), so heading errors do not enter; the row norm of :func:`tilt_error`."""
+    return _up_rotation(q_est, q_true)[1]
+
+
 def tilt_error(q_est, q_true) -> np.ndarray:
     """Tilt error, rad: the horizontal (x, y) navigation-frame components of the rotation
     between the estimated and true "up" directions (heading errors do not enter).
 
-    Returns an (N, 2) array; the tilt angle is its row norm.
+    Returns an (N, 2) array; the tilt angle (:func:`tilt_angle`) is its row norm.
     """
-    up_est = quat_to_matrix(q_est)[..., 2, :]  # navigation z in sensor axes: row 2 of R
-    up_true = quat_to_matrix(q_true)[..., 2, :]
     # small rotation (sensor frame) taking the true up onto the estimated one, to nav frame
-    cross = np.cross(up_true, up_est)
-    angle = np.arctan2(np.linalg.norm(cross, axis=-1), np.sum(up_true * up_est, axis=-1))
+    cross, angle = _up_rotation(q_est, q_true)
     s = np.linalg.norm(cross, axis=-1, keepdims=True)
     rot_sensor = np.where(s > 1e-15, cross / np.where(s > 1e-15, s, 1.0), 0.0) * angle[..., None]
     rot_nav = np.einsum("...ij,...j->...i", quat_to_matrix(q_true), rot_sensor)

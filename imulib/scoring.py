@@ -28,13 +28,11 @@ SHIFT_GRID_S = np.round(np.arange(-200, 201, 5) * 1e-3, 3)
 
 
 def up_error_deg(q_est, q_true) -> np.ndarray:
-    """Angle between the estimated and the true "up" (navigation z in the estimate's axes), deg."""
-    from .attitude import quat_to_matrix
+    """Angle between the estimated and the true "up" (navigation z in the estimate's axes), deg:
+    :func:`imulib.attitude.tilt_angle` in degrees."""
+    from .attitude import tilt_angle
 
-    up_est = quat_to_matrix(q_est)[..., 2, :]
-    up_true = quat_to_matrix(q_true)[..., 2, :]
-    cross = np.linalg.norm(np.cross(up_est, up_true), axis=-1)
-    return np.degrees(np.arctan2(cross, np.sum(up_est * up_true, axis=-1)))
+    return np.degrees(tilt_angle(q_est, q_true))
 
 
 def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:

@@ -12,6 +12,7 @@ from imulib.attitude import (
     quat_exp,
     quat_multiply,
     quat_to_matrix,
+    tilt_angle,
     tilt_error,
 )
 from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
@@ -250,3 +251,19 @@ def test_bad_input_is_refused():
         attitude_ekf([0, 1], np.full((2, 3), np.nan), np.ones((2, 3)))
     with pytest.raises(ValueError, match="accel_gate_deg"):
         attitude_ekf([0, 1], np.zeros((2, 3)), np.ones((2, 3)), accel_gate_deg=-1.0)
+
+
+def test_tilt_angle_is_the_row_norm_of_the_tilt_error_and_ignores_heading():
+    # Closed form: a turn θ about a horizontal axis tilts "up" by θ; a turn about z does not.
+    # The tilt error's components are a rotation of a vector of length θ: same norm (1e-12).
+    rng = np.random.default_rng(3)
+    q_true = np.array([quat_exp(v) for v in rng.normal(0.0, 1.0, (50, 3))])
+    tilt = np.deg2rad(10.0)
+    q_tilted = np.array([quat_multiply(quat_exp([tilt, 0.0, 0.0]), q) for q in q_true])
+    q_turned = np.array([quat_multiply(quat_exp([0.0, 0.0, 0.7]), q) for q in q_true])
+    np.testing.assert_allclose(tilt_angle(q_tilted, q_true), tilt, rtol=1e-12)
+    np.testing.assert_allclose(tilt_angle(q_turned, q_true), 0.0, atol=1e-12)
+    np.testing.assert_allclose(
+        tilt_angle(q_tilted, q_true), np.linalg.norm(tilt_error(q_tilted, q_true), axis=1),
+        rtol=1e-12,
+    )  # fmt: skip
