@@ -29,7 +29,9 @@ import numpy as np
 
 from .sensors import STANDARD_GRAVITY_MPS2
 
-__all__ = ["still_statistic", "detect_still", "still_precision_recall", "truth_speed"]
+__all__ = [
+    "still_statistic", "detect_still", "still_precision_recall", "truth_speed", "window_difference",
+]  # fmt: skip
 
 
 def _window_sums(t, window_s, *columns):
@@ -97,6 +99,20 @@ def detect_still(
     return quiet
 
 
+def window_difference(t, x, half_window_s: float):
+    """Central differences of ``x`` (N, k) over ±``half_window_s`` at irregular times ``t``.
+
+    Returns the change of each column over the window (linear interpolation; (N, k)) and the
+    window's start and end times (the window cut at the record's ends), s: the change over the
+    window's length is the mean rate of change. On
+    stamps that jitter (the robot's values interpolated to a sensor's bursty times) a difference
+    of neighbours would be noise.
+    """
+    ahead, behind = np.minimum(t + half_window_s, t[-1]), np.maximum(t - half_window_s, t[0])
+    step = np.column_stack([np.interp(ahead, t, c) - np.interp(behind, t, c) for c in x.T])
+    return step, behind, ahead
+
+
 def truth_speed(df, latency_s: float = 0.0, *, half_window_s: float = 0.05):
     """The robot's speed and angular speed at the sensor times, m/s and rad/s, (N,) each.
 
@@ -112,10 +128,8 @@ def truth_speed(df, latency_s: float = 0.0, *, half_window_s: float = 0.05):
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)
     q, p = truth_in_nav_frame(df, latency_s)
-    h = half_window_s
-    ahead, behind = np.clip(t + h, t[0], t[-1]), np.clip(t - h, t[0], t[-1])
+    step, behind, ahead = window_difference(t, p, half_window_s)
     span = ahead - behind
-    step = np.column_stack([np.interp(ahead, t, c) - np.interp(behind, t, c) for c in p.T])
     slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
     lo, hi = np.clip(behind, t[ok][0], t[ok][-1]), np.clip(ahead, t[ok][0], t[ok][-1])
     turn = (slerp(lo).inv() * slerp(hi)).magnitude()

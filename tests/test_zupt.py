@@ -95,3 +95,13 @@ def test_truth_speed_integrates_to_the_robots_own_displacement():
     drop = df["truth_z_m"].iloc[0] - df["truth_z_m"].iloc[np.searchsorted(t, 4.2)]
     assert np.trapezoid(speed[m], t[m]) == pytest.approx(drop, abs=0.01)
     assert speed[:20].max() < 0.005 and rate[:20].max() < np.deg2rad(0.5)
+
+
+def test_window_difference_of_a_line_is_its_slope_also_at_the_ends():
+    # Closed form: x = 2 t + 1 on jittered stamps; change / window length = 2 (to 1e-12)
+    # everywhere, the windows cut at the record's ends.
+    t = np.cumsum(np.random.default_rng(4).uniform(0.002, 0.012, 500))
+    step, behind, ahead = zupt.window_difference(t, np.column_stack([2 * t + 1, -t]), 0.05)
+    assert behind[0] == t[0] and ahead[-1] == t[-1]
+    assert np.all(ahead - behind <= 0.1 + 1e-15)
+    np.testing.assert_allclose(step / (ahead - behind)[:, None], [[2.0, -1.0]] * t.size, rtol=1e-12)

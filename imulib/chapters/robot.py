@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import datasets, kalman
+from ..zupt import window_difference
 
 __all__ = ["translation_segment", "nis_q"]
 
@@ -59,22 +60,14 @@ def translation_segment(
     p = log.loc[seg, ["truth_y_m", "truth_z_m"]].to_numpy()
     p = p - p[0]
     moved = np.linalg.norm(p, axis=1) > 1e-3
+    step, behind, ahead = window_difference(t, p, half_window_s)
     return {
         "t": t,
         "a": a - a[lead].mean(axis=0),
         "lead": lead,
         "sigma_lead": a[lead].std(axis=0),
         "p_truth": p,
-        "v_truth": np.column_stack(
-            [
-                (
-                    np.interp(t + half_window_s, t, p[:, j])
-                    - np.interp(t - half_window_s, t, p[:, j])
-                )
-                / (np.minimum(t + half_window_s, t[-1]) - np.maximum(t - half_window_s, t[0]))
-                for j in range(2)
-            ]
-        ),
+        "v_truth": step / (ahead - behind)[:, None],
         "q_dev": float(np.abs(log.loc[seg, "truth_qw"].to_numpy() - 1).max()),
         "first_move_s": float(t[np.argmax(moved)]) if moved.any() else float("inf"),
     }
