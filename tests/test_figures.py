@@ -281,3 +281,33 @@ def test_every_drawn_status_is_a_corner_stamp_and_literal_stamps_agree():
         source = "".join("".join(c["source"]) for c in json.loads(path.read_text())["cells"])
         for name, provenance in pattern.findall(source):
             assert by_file[f"{name}.png"].status == provenance, (path.name, name)
+
+
+def test_two_runs_of_one_chapter_at_once_share_no_scratch_copy_or_figure_log(tmp_path, monkeypatch):
+    """Two runners of the same chapter at once (two checkouts' tests, ``make chapter`` beside
+    ``make figures``) each get a scratch folder and a figure log of their own; sharing them made
+    one runner delete the other's executed copy (CI, stop 29: FileNotFoundError on
+    ``build/executed/01-toy.ipynb``)."""
+    import papermill
+
+    from imulib.tooling import notebooks
+
+    nb_path = tmp_path / "01-toy.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), nb_path)
+    scratches = []
+
+    def fake_execute(source, scratch, **kwargs):  # what papermill writes, without a kernel
+        scratches.append(Path(scratch))
+        shutil.copy(source, scratch)
+
+    monkeypatch.setattr(papermill, "execute_notebook", fake_execute)
+    monkeypatch.delenv("IMULIB_FIGURE_LOG", raising=False)
+    with notebooks.figure_log() as first_log:
+        notebooks.run(nb_path, output=tmp_path / "a.ipynb")
+        monkeypatch.delenv("IMULIB_FIGURE_LOG")
+        with notebooks.figure_log() as second_log:
+            notebooks.run(nb_path, output=tmp_path / "b.ipynb")
+            assert os.environ["IMULIB_FIGURE_LOG"] == str(second_log) and first_log.exists()
+    assert first_log != second_log and not first_log.exists() and not second_log.exists()
+    assert len(set(scratches)) == 2 and scratches[0].parent != scratches[1].parent
+    assert all(s.name == nb_path.name and not s.parent.exists() for s in scratches)

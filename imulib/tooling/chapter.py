@@ -104,18 +104,15 @@ def _main(argv=None) -> int:
         return 2
     from . import notebooks
 
-    log = notebooks.BUILD_DIR / "figures.jsonl"
-    log.parent.mkdir(parents=True, exist_ok=True)
-    log.unlink(missing_ok=True)
-    os.environ.setdefault("IMULIB_FIGURE_LOG", str(log))  # inherited by the kernel
-    try:
-        written = notebooks.run(notebook, parameters=parameters, output=output)
-    except notebooks.NotebookFailed as e:
-        print(f"FAILED   {e}", file=sys.stderr)
-        return 1
-    print(f"wrote    {written}")
-    for line in notebooks.figure_report(Path(os.environ["IMULIB_FIGURE_LOG"])):
-        print(line)
+    with notebooks.figure_log() as log:
+        try:
+            written = notebooks.run(notebook, parameters=parameters, output=output)
+        except notebooks.NotebookFailed as e:
+            print(f"FAILED   {e}", file=sys.stderr)
+            return 1
+        print(f"wrote    {written}")
+        for line in notebooks.figure_report(log):
+            print(line)
     return 0
 
 

@@ -17,7 +17,8 @@ change smaller than the tolerance then reaches the files too.
 
 The kernels talk to the runner over IPC sockets, not TCP (so ipykernel has no reason to warn
 about unencrypted TCP), and what a kernel process prints outside the notebook (shutdown
-chatter) goes to ``build/executed/<chapter>.kernel.log``, shown only if the chapter fails.
+chatter) goes to a kernel log beside the scratch copy in a folder of the run's own under
+``build/executed/``, shown only if the chapter fails.
 
 Command line::
 
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import json
 import os
 import shutil
@@ -46,6 +48,7 @@ from . import ROOT
 __all__ = [
     "KERNEL_NAME",
     "NotebookFailed",
+    "figure_log",
     "figure_report",
     "keep_committed_images",
     "prefer_own_kernel",
@@ -198,9 +201,11 @@ def run(
     notebook = Path(notebook).resolve()
     output = notebook if output is None else Path(output).resolve()
     BUILD_DIR.mkdir(parents=True, exist_ok=True)
-    scratch = BUILD_DIR / notebook.name
+    # A folder of this run's own: two runs of the same chapter at once (two checkouts' tests,
+    # `make chapter` beside `make figures`) never share a scratch copy or a kernel log.
+    run_dir = Path(tempfile.mkdtemp(prefix=f"{notebook.stem}.", dir=BUILD_DIR))
+    scratch = run_dir / notebook.name
     kernel_log = scratch.with_suffix(".kernel.log")
-    kernel_log.unlink(missing_ok=True)
     _QuietKernelManager.output_log = kernel_log
     try:
         papermill.execute_notebook(
@@ -226,9 +231,30 @@ def run(
         keep_committed_images(nb, nbformat.read(output, as_version=4))
     output.parent.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, output)
-    scratch.unlink()
-    kernel_log.unlink(missing_ok=True)
+    shutil.rmtree(run_dir)  # kept only when the chapter failed, to inspect
     return output
+
+
+@contextlib.contextmanager
+def figure_log():
+    """Point ``IMULIB_FIGURE_LOG`` at a fresh log of this process's own (unless the caller
+    set one) and yield its path; the log is removed afterwards.
+
+    Every kernel started inside inherits the variable, so the log collects the saves of all the
+    chapters this process runs, and of nothing another process runs at the same time.
+    """
+    if os.environ.get("IMULIB_FIGURE_LOG"):
+        yield Path(os.environ["IMULIB_FIGURE_LOG"])
+        return
+    BUILD_DIR.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix="figures.", suffix=".jsonl", dir=BUILD_DIR)
+    os.close(fd)
+    os.environ["IMULIB_FIGURE_LOG"] = name
+    try:
+        yield Path(name)
+    finally:
+        os.environ.pop("IMULIB_FIGURE_LOG", None)
+        Path(name).unlink(missing_ok=True)
 
 
 def _tail(log: Path, lines: int = 20) -> str:
@@ -292,13 +318,10 @@ def _main(argv=None) -> int:
     )  # fmt: skip
     args = parser.parse_args(argv)
     parameters = {name: _parse_value(value) for name, value in args.parameter}
-    BUILD_DIR.mkdir(parents=True, exist_ok=True)
-    log = BUILD_DIR / "figures.jsonl"
-    log.unlink(missing_ok=True)
-    os.environ.setdefault("IMULIB_FIGURE_LOG", str(log))  # inherited by every kernel
-    status = _run_all(args, parameters)
-    for line in figure_report(Path(os.environ["IMULIB_FIGURE_LOG"])):
-        print(line)
+    with figure_log() as log:
+        status = _run_all(args, parameters)
+        for line in figure_report(log):
+            print(line)
     return status
 
 
