@@ -105,6 +105,16 @@ def filterpy_batch(model, z, x0, P0):
     return means[:, :, 0]
 
 
+#: One data line of each text format, printed for sample k (Pololu sketches at rest, z up),
+#: and the read_log arguments; the ``columns`` log carries a millis() clock, the others none.
+_FORMAT_LINES = {
+    "pololu": ("A: {a:6d} {b:6d} {c:6d}    M: {d:6d} {e:6d} {f:6d}", {"rate_hz": 100}),
+    "pololu-legacy": ("A X: {a} Y: {b} Z: {c} M X: {d} Y: {e} Z: {f}", {"rate_hz": 100}),
+    "pololu-gyro": ("G X: {a} Y: {b} Z: {c}", {"rate_hz": 100}),
+    "pololu-ahrs": ("!ANG:{a:.2f},{b:.2f},{c:.2f}", {"rate_hz": 50}),
+    "columns": ("{t} {a} {b} {c}", {"columns": ["t_ms", "ax_counts", "ay_counts", "az_counts"]}),
+}
+
 #: The goals of issue 27, each judged on one case of the run: (case, what is measured, the
 #: target as text, the test). Ratios are reference_seconds / seconds (> 1: imulib faster).
 GOALS = (
@@ -118,6 +128,8 @@ GOALS = (
      lambda r: r["seconds"] < 8.0 and r["peak_mb"] <= 300),
     ("decode-pololu-2M", "ratio", "≥ 1× pandas, ≤ 3× the file in memory",
      lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]),
+    *((f"read-log-overhead-{fmt}", "overhead", "output + a constant: growth ≤ 1 MB",
+       lambda r: r["growth_mb"] <= 1.0) for fmt in _FORMAT_LINES),
 )  # fmt: skip
 
 
@@ -138,6 +150,18 @@ WHY_MISSED = {
 }
 
 
+def _measured(measure, name, r) -> str:
+    if measure == "ratio":
+        if name.startswith("kalman"):
+            return f"{r['ratio']:.0f}× (diff {r['max_rel_diff']:.1e})"
+        return f"{r['ratio']:.2f}×"
+    if measure == "time":
+        return f"{r['seconds'] / r['reference_seconds']:.2f}× the time"
+    if measure == "seconds":
+        return f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB"
+    return f"{r['overhead_small_mb']:.1f} → {r['overhead_large_mb']:.1f} MB ({r['growth_mb']:+.2f})"
+
+
 def judge(results) -> list[dict]:
     """Each goal of GOALS whose case is in ``results``: measured value, target, met or not."""
     by_name = {r["name"]: r for r in results}
@@ -146,13 +170,7 @@ def judge(results) -> list[dict]:
         r = by_name.get(name)
         if r is None:
             continue
-        value = {
-            "ratio": f"{r['ratio']:.0f}× (diff {r['max_rel_diff']:.1e})"
-            if name.startswith("kalman")
-            else f"{r['ratio']:.2f}×",
-            "time": f"{r['seconds'] / r['reference_seconds']:.2f}× the time",
-            "seconds": f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB",
-        }[measure]
+        value = _measured(measure, name, r)
         met = bool(test(r))
         why = "" if met else WHY_MISSED.get(name, "")
         out.append({"case": name, "measured": value, "target": target, "met": met, "why": why})
@@ -430,6 +448,73 @@ def read_log_memory_cases():
     return rows
 
 
+# read_log in a child process under tracemalloc: the peak of what it allocates beyond the arrays
+# it returns (issue 25, class 12: "output arrays plus a constant", on every text format).
+_OVERHEAD_CHILD = """
+import json, sys, time, tracemalloc
+from imulib import read_log
+fmt, path, extra = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+tracemalloc.start()
+t0 = time.perf_counter()
+df = read_log(path, fmt, **extra)
+seconds = time.perf_counter() - t0
+peak = tracemalloc.get_traced_memory()[1]
+out = sum(df[c].to_numpy().nbytes for c in df) + df.attrs["line"].nbytes
+json.dump({"seconds": seconds, "overhead_mb": (peak - out) / 2**20, "output_mb": out / 2**20},
+          sys.stdout)
+"""
+
+#: The two record lengths whose overheads are compared.
+OVERHEAD_LINES = (500_000, 2_000_000)
+
+
+def read_log_overhead_cases():
+    """``read-log-overhead-<format>``: read_log's allocations beyond its output, at 500,000 and
+    at 2,000,000 lines of each text format (generated into a temporary folder, deleted after).
+
+    "Output arrays plus a constant" holds when the overhead does not grow with the record:
+    the goal is a growth of at most 1 MB from the short record to the long one (before issue
+    25's block-wise intervals a log's peak grew by about 9 MB per million lines once it passed
+    the parsing's own constant: one float64 interval and a mask per line while the sampling was
+    described, and a mask per line while the timestamps were checked).
+    """
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory(dir=HERE) as tmp:
+        for fmt, (template, extra) in _FORMAT_LINES.items():
+            runs = []
+            for lines in OVERHEAD_LINES:
+                path = Path(tmp) / f"{fmt}-{lines}.log"
+                rng = np.random.default_rng(lines)
+                v = np.rint([0, 0, 16393, 2000, -1500, 3000] + rng.normal(0, 17.0, (lines, 6)))
+                with open(path, "w") as fh:
+                    for k, (a, b, c, d, e, f) in enumerate(v.astype(int).tolist()):
+                        fh.write(template.format(t=10_000_000 + 10 * k, a=a, b=b, c=c, d=d,
+                                                 e=e, f=f) + "\n")  # fmt: skip
+                proc = subprocess.run(
+                    [sys.executable, "-c", _OVERHEAD_CHILD, fmt, str(path), json.dumps(extra)],
+                    capture_output=True, text=True, check=True,
+                )  # fmt: skip
+                runs.append(json.loads(proc.stdout))
+                path.unlink()
+            small, large = runs
+            growth = large["overhead_mb"] - small["overhead_mb"]
+            rows.append(row(f"read-log-overhead-{fmt}", OVERHEAD_LINES[1], large["seconds"],
+                            small["seconds"], 0.0,
+                            f"its time at {OVERHEAD_LINES[0]:,} lines (a quarter of the lines)",
+                            overhead_small_mb=small["overhead_mb"],
+                            overhead_large_mb=large["overhead_mb"], growth_mb=growth,
+                            output_mb=large["output_mb"]))  # fmt: skip
+            # the child's traced peak (output + overhead), not this generating process's
+            rows[-1]["peak_mb"] = large["output_mb"] + large["overhead_mb"]
+            print(f"{rows[-1]['name']}: overhead {small['overhead_mb']:.2f} MB at "
+                  f"{OVERHEAD_LINES[0]:,} lines, {large['overhead_mb']:.2f} MB at "
+                  f"{OVERHEAD_LINES[1]:,} (output {large['output_mb']:.0f} MB): growth "
+                  f"{growth:+.2f} MB")  # fmt: skip
+    return rows
+
+
 def track_cases():
     """Issue 23's speed goals on a robot record (MPU9150 path 1, 3,352 samples, 30.8 s).
 
@@ -573,7 +658,7 @@ def main(argv=None):
     if "allan" in groups:
         results += allan_cases((50_000, 882_472), np.random.default_rng(1))
     if "logs" in groups:
-        results += pololu_cases() + read_log_memory_cases()
+        results += pololu_cases() + read_log_memory_cases() + read_log_overhead_cases()
     if "track" in groups:
         results += track_cases()
     if "month" in groups:

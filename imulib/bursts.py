@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .intervals import Intervals
+
 __all__ = ["burst_structure"]
 
 #: Smallest share of intervals in each group, and smallest ratio of the groups' medians, for
@@ -30,6 +32,9 @@ BURST_SAMPLE = 200_000
 def burst_structure(dt_s) -> dict | None:
     """Recognise bursty arrival stamps in the intervals ``dt_s``; None when they are not.
 
+    ``dt_s`` is an array of intervals (s) or an :class:`~imulib.intervals.Intervals` (what
+    :func:`~imulib.sampling.describe_sampling` passes: a record's intervals are never held).
+
     The intervals' logarithms are split into two groups at the threshold that maximises the
     variance between the groups (Otsu 1979). The stamps are bursty when each group holds at
     least 10 % of the intervals, the long group's median is at least 2.5 times the short one's,
@@ -39,8 +44,7 @@ def burst_structure(dt_s) -> dict | None:
     Memory: the groups, their medians and the threshold come from every interval of a record of
     up to :data:`BURST_SAMPLE` intervals, and from that many evenly spread ones of a longer
     record (the sorted logarithms and their sums would otherwise be four more copies of the
-    intervals); the burst count and the duration always use every interval, a boolean and a
-    sum at a time.
+    intervals); the burst count and the duration always use every interval, a block at a time.
 
     Returns
     -------
@@ -57,8 +61,8 @@ def burst_structure(dt_s) -> dict | None:
     >>> b["bursts"], round(b["mean_burst_samples"], 2), round(b["short_share"], 3)
     (200, 3.0, 0.668)
     """
-    intervals = np.asarray(dt_s, float)
-    dt = intervals[:: intervals.size // BURST_SAMPLE + 1]
+    intervals = dt_s if isinstance(dt_s, Intervals) else Intervals.of_differences(dt_s)
+    dt = intervals.spread(BURST_SAMPLE)
     dt = dt[dt > 0]
     if dt.size < 20:
         return None
@@ -83,8 +87,8 @@ def burst_structure(dt_s) -> dict | None:
         or separation < _BURST_MIN_SEPARATION
     ):
         return None
-    bursts = int(np.count_nonzero(intervals > threshold)) + 1  # a long interval starts one
-    duration = float(np.sum(intervals))
+    bursts = intervals.count_above(threshold) + 1  # a long interval starts one
+    duration = intervals.total()
     return {
         "short_median_s": float(np.median(short)),
         "long_median_s": float(np.median(long_)),

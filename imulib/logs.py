@@ -673,9 +673,9 @@ def read_log(
             raise LogFormatError(path, times.breaks[0]["line"], time_field.name,
                                  times.breaks[0]["reason"])  # fmt: skip
         t_s = times.t_s
-        if not times.keep.all():  # memory: compacted in place, no second copy of the columns
-            t_s, line_numbers = _compact(t_s, times.keep), _compact(line_numbers, times.keep)
-            data = {k: _compact(v, times.keep) for k, v in data.items()}
+        if times.dropped:  # memory: compacted in place, no second copy of the columns
+            t_s, line_numbers = _drop(t_s, times.dropped), _drop(line_numbers, times.dropped)
+            data = {k: _drop(v, times.dropped) for k, v in data.items()}
         resolution = _RESOLUTION_S.get(time_field.name)
         wraps, breaks = times.wraps, times.breaks
     else:
@@ -722,13 +722,16 @@ def _scale(field, fmt, sensors, ahrs_accel_shift):
     return spec.sensitivity_si(fs) * shift
 
 
-def _compact(a, keep, block=1 << 20):
-    """``a[keep]`` written over the front of ``a`` block by block (no full-size temporary)."""
-    n = 0
-    for s in range(0, a.size, block):
-        part = a[s : s + block][keep[s : s + block]]
-        a[n : n + part.size] = part
-        n += part.size
+def _drop(a, dropped, block=1 << 20):
+    """``a`` without the samples at the sorted indices ``dropped``, moved over its own front
+    block by block (no full-size temporary, no mask of the record's length)."""
+    n, start = 0, 0
+    for end in [*dropped, a.size]:
+        for s in range(start, end, block):
+            e = min(s + block, end)
+            a[n : n + e - s] = a[s:e]
+            n += e - s
+        start = end + 1
     return a[:n]
 
 
@@ -770,39 +773,42 @@ class _Timestamps:
         # would have wrapped), or JUMP_FACTOR times the span the record's samples cover.
         self.span = t.size * max(self.nominal, 1.0 if self.width else 0.0)
         self.jump = min(JUMP_FACTOR * self.span, self.width or np.inf)
-        self.keep = np.ones(t.size, dtype=bool)
+        self.dropped = []  # indices of the samples out of sequence (sorted)
         self.wraps, self.bad, self.breaks = [], [], []
 
-    def _steps_within(self, limit, block=1 << 18):
-        """Bool mask of the steps that are ahead and at most ``limit`` (no array of steps)."""
-        t = self.t
-        mask = np.empty(max(t.size - 1, 0), dtype=bool)
-        for s in range(0, mask.size, block):
+    def _unusual_steps(self, limit, block=1 << 18, first_only=False):
+        """Sorted indices ``i`` whose step ``t[i] - t[i - 1]`` is not ahead or exceeds ``limit``
+        (a block of steps at a time: no mask or array of the record's length)."""
+        t, found = self.t, []
+        for s in range(0, max(t.size - 1, 0), block):
             step = np.diff(t[s : s + block + 1])
             ok = step > 0
             if self.repeats_ok:
                 ok |= step == 0
             ok &= step <= limit
-            mask[s : s + block] = ok
-        return mask
+            found.append(s + 1 + np.flatnonzero(~ok))
+            if first_only and found[-1].size:
+                break
+        return np.concatenate(found) if found else np.zeros(0, dtype=np.intp)
 
     def _ahead(self, step):
         return step > 0 or (step == 0 and self.repeats_ok)
 
     def check(self):
         t, n = self.t, self.t.size
-        if self._steps_within(self.jump).all():
+        if not self._unusual_steps(self.jump, first_only=True).size:
             t /= self.per_second
             self.t_s = t
             return self
-        plain = self._steps_within(self.limit)  # an ordinary step: ahead, not a gap (or spike)
-        look = np.flatnonzero(~plain) + 1  # the samples whose step needs a closer look
+        # The samples whose step needs a closer look (any other step is ordinary: ahead, and
+        # not a gap or a spike).
+        look = self._unusual_steps(self.limit)
         out = t  # in place: sample i is written only after t[i] and t[i + 1] were read
         offset, last = 0.0, t[0]  # offset: added by the wraps and breaks so far
         i, kept = 1, True  # kept: sample i - 1 was accepted (last = t[i - 1] + offset)
         while i < n:
-            if kept and plain[i - 1]:  # a run of ordinary steps, accepted as they are
-                k = np.searchsorted(look, i)
+            k = int(np.searchsorted(look, i))
+            if kept and (k == look.size or look[k] != i):  # ordinary steps, accepted as they are
                 j = int(look[k]) if k < look.size else n
                 out[i:j] = t[i:j] + offset
                 last, i = out[j - 1], j
@@ -878,7 +884,7 @@ class _Timestamps:
 
     def _out_of_sequence(self, i, reason):
         """Drop sample i (reported); returns False: it is not kept."""
-        self.keep[i] = False
+        self.dropped.append(i)
         self.bad.append((int(self.lines[i]), reason))
         return False
 

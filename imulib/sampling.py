@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .bursts import burst_structure
+from .intervals import Intervals
 
 __all__ = [
     "Sampling",
@@ -235,11 +236,15 @@ def describe_sampling(
     n = t.size
     if n == 0:
         raise ValueError("no samples")
-    line = np.arange(1, n + 1) if line is None else np.asarray(line)
-    dt = np.diff(t)
-    if dt.size and not (dt >= 0).all():
-        i = int(np.flatnonzero(dt < 0)[0])
-        raise ValueError(f"times decrease at line {int(line[i + 1])}")
+
+    def line_of(i: int) -> int:
+        return int(line[i]) if line is not None else int(i) + 1
+
+    # Memory: the intervals are visited a block at a time (Intervals), never held whole.
+    intervals = Intervals.of_times(t)
+    decrease = intervals.first_below(0.0)
+    if decrease is not None:
+        raise ValueError(f"times decrease at line {line_of(decrease + 1)}")
     if rate_hz is not None:
         rate_hz = check_nominal_rate_hz(rate_hz)
     if not timestamped and rate_hz is None:
@@ -252,17 +257,14 @@ def describe_sampling(
     if resolution_s is None:
         resolution_s = _resolution(t) if timestamped else 0.0
 
-    # Gaps against the given interval, else against the median (robust to the gaps themselves).
-    # (The median of at most ~100,000 evenly spread intervals: no copy of a long record's.)
-    detect = (
-        1.0 / rate_hz if rate_hz is not None else float(np.median(dt[:: dt.size // 100_000 + 1]))
-    )
+    # Gaps against the given interval, else against the median (robust to the gaps themselves)
+    # of at most ~100,000 evenly spread intervals.
+    detect = 1.0 / rate_hz if rate_hz is not None else float(np.median(intervals.spread(100_000)))
     if detect <= 0:  # faster than the clock: most intervals are 0 ticks
         detect = duration / (n - 1)
-    is_gap = dt > GAP_FACTOR * max(detect, resolution_s)
-    regular = ~is_gap  # (masks, not copies: a long record's intervals are held once)
-    n_regular = int(regular.sum())
-    measured = float(dt.sum(where=regular) / n_regular) if n_regular else detect
+    gap_limit = GAP_FACTOR * max(detect, resolution_s)
+    regular = _regular_intervals(intervals, gap_limit)
+    measured = regular.mean_s if regular.n else detect
     if rate_hz is not None:
         nominal = 1.0 / rate_hz
         source = "given" if not timestamped else "given, checked against the timestamps"
@@ -271,35 +273,34 @@ def describe_sampling(
     tol = max(resolution_s, JITTER_RTOL * nominal)
     if timestamped and rate_hz is not None:
         check_rate_agreement(
-            dt, rate_hz, resolution_s, mean_regular_s=measured if n_regular else None
+            intervals, rate_hz, resolution_s, mean_regular_s=measured if regular.n else None
         )
-    bursts = burst_structure(dt) if timestamped and rate_hz is None and dt.size >= 20 else None
+    bursts = (
+        burst_structure(intervals)
+        if timestamped and rate_hz is None and intervals.size >= 20
+        else None
+    )
     if bursts is not None:  # arrival stamps: gaps against the between-burst intervals
-        is_gap = dt > GAP_FACTOR * bursts["long_p90_s"]
-        regular = ~is_gap
-        n_regular = int(regular.sum())
-        nominal = measured = float(dt.sum(where=regular) / n_regular)
+        gap_limit = GAP_FACTOR * bursts["long_p90_s"]
+        regular = _regular_intervals(intervals, gap_limit)
+        nominal = measured = regular.mean_s
         source = "timestamps (mean rate of bursty stamps)"
-    gap_at = np.flatnonzero(is_gap)
     gaps = [
         {
-            "line": int(line[i + 1]),
+            "line": line_of(i + 1),
             "t_s": float(t[i + 1]),
-            "dt_s": float(dt[i]),
-            "missing": max(int(round(dt[i] / nominal)) - 1, 1),
+            "dt_s": float(t[i + 1] - t[i]),
+            "missing": max(int(round((t[i + 1] - t[i]) / nominal)) - 1, 1),
         }
-        for i in gap_at
+        for i in regular.gap_at
     ]
-    min_dt, max_dt = (float(dt.min()), float(dt.max())) if dt.size else (nominal, nominal)
-    dev = np.abs(np.subtract(dt, nominal, out=dt), out=dt)  # dt's own buffer: one copy at most
-    # float rounding of t, not jitter (t is non-decreasing: its largest |t| is at an end)
-    dev[dev <= 8 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))] = 0.0
-    if n_regular:
-        jitter = float(dev.max(where=regular, initial=0.0))
-        jitter_rms = float(np.sqrt(np.square(dev, out=dev).sum(where=regular) / n_regular))
+    min_dt, max_dt = (regular.min_s, regular.max_s) if intervals.size else (nominal, nominal)
+    if regular.n:
+        # float rounding of t, not jitter (t is non-decreasing: its largest |t| is at an end)
+        rounding = 8 * np.finfo(float).eps * max(abs(t[0]), abs(t[-1]))
+        jitter, jitter_rms = _jitter(intervals, nominal, gap_limit, rounding, regular.n)
     else:
         jitter = jitter_rms = 0.0
-    del dev, dt
     jittery = timestamped and jitter > tol
     verdict = {
         (False, False): "uniform",
@@ -328,6 +329,42 @@ def describe_sampling(
         verdict=verdict,
         bursts=bursts,
     )
+
+
+@dataclass(frozen=True)
+class _Regular:
+    """The intervals that are not gaps (``dt <= limit``): count, mean, and the gaps' indices."""
+
+    n: int
+    mean_s: float
+    min_s: float
+    max_s: float
+    gap_at: np.ndarray
+
+
+def _regular_intervals(intervals: Intervals, limit: float) -> _Regular:
+    n, total, low, high, gap_at = 0, 0.0, np.inf, -np.inf, []
+    for s, d in intervals.blocks():
+        regular = d <= limit
+        n += int(regular.sum())
+        total += float(d.sum(where=regular))
+        low, high = min(low, float(d.min())), max(high, float(d.max()))
+        gap_at.append(s + np.flatnonzero(~regular))
+    gap_at = np.concatenate(gap_at) if gap_at else np.zeros(0, dtype=np.intp)
+    return _Regular(n, total / n if n else float("nan"), low, high, gap_at)
+
+
+def _jitter(intervals: Intervals, nominal: float, limit: float, rounding: float, n: int):
+    """Largest and RMS ``|dt - nominal|`` over the ``n`` intervals within ``limit``; a
+    deviation within ``rounding`` (of the times themselves) counts as none."""
+    largest, squares = 0.0, 0.0
+    for _, d in intervals.blocks():
+        regular = d <= limit
+        dev = np.abs(d - nominal)
+        dev[dev <= rounding] = 0.0
+        largest = max(largest, float(dev.max(where=regular, initial=0.0)))
+        squares += float(np.square(dev, out=dev).sum(where=regular))
+    return largest, float(np.sqrt(squares / n))
 
 
 def _resolution(t: np.ndarray) -> float:
@@ -391,7 +428,7 @@ def check_rate_agreement(dt_s, rate_hz: float, resolution_s: float = 0.0, *, mea
 
     Parameters
     ----------
-    dt_s : array_like
+    dt_s : array_like or Intervals
         The intervals of the timestamps, s.
     rate_hz : float
         The rate given (``rate_hz=``, ``--rate``), Hz.
@@ -415,21 +452,21 @@ def check_rate_agreement(dt_s, rate_hz: float, resolution_s: float = 0.0, *, mea
     ...
     ValueError: the nominal rate 1000 Hz ... median interval is 10 ms, i.e. 100 Hz (999 of 999 ...
     """
-    dt = np.asarray(dt_s, dtype=np.float64)
-    if dt.size == 0:
+    intervals = dt_s if isinstance(dt_s, Intervals) else Intervals.of_differences(dt_s)
+    if intervals.size == 0:
         return
     nominal = 1.0 / rate_hz
     tol = max(resolution_s, JITTER_RTOL * nominal)
-    median = float(np.median(dt[:: dt.size // 100_000 + 1]))  # (a spread sample, no copy)
+    median = float(np.median(intervals.spread(100_000)))  # (a spread sample, no copy)
     for what, value in (("median interval", median), ("mean interval (gaps excluded)",
                                                         mean_regular_s)):  # fmt: skip
         if value is None or abs(value - nominal) <= tol:
             continue
-        gaps = int(np.count_nonzero(dt > GAP_FACTOR * max(nominal, resolution_s)))
+        gaps = intervals.count_above(GAP_FACTOR * max(nominal, resolution_s))
         shown = f"{1 / value:.6g} Hz" if value > 0 else "faster than the clock"
         raise ValueError(
             f"the nominal rate {rate_hz:g} Hz (rate_hz, --rate) contradicts the timestamps: "
-            f"their {what} is {value * 1e3:.6g} ms, i.e. {shown} ({gaps} of {dt.size} "
+            f"their {what} is {value * 1e3:.6g} ms, i.e. {shown} ({gaps} of {intervals.size} "
             f"intervals would be gaps at {rate_hz:g} Hz); the timestamps are the data, so "
             "leave rate_hz out (or fix it)"
         )
