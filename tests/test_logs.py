@@ -398,7 +398,7 @@ def test_directory_is_not_a_log(tmp_path):
 def test_a_refused_chunk_is_split_and_the_rest_stays_on_the_fast_path(tmp_path, monkeypatch):
     from imulib import logs
 
-    monkeypatch.setattr(logs, "_SLOW_LINES", 4)
+    monkeypatch.setattr(logs.scan, "_SLOW_LINES", 4)
     slow_lines = []
     slow = logs._Scan._slow
     monkeypatch.setattr(
