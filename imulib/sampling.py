@@ -234,26 +234,14 @@ def describe_sampling(
     """
     t = np.asarray(t_s, dtype=np.float64)
     n = t.size
-    if n == 0:
-        raise ValueError("no samples")
 
     def line_of(i: int) -> int:
         return int(line[i]) if line is not None else int(i) + 1
 
     # Memory: the intervals are visited a block at a time (Intervals), never held whole.
     intervals = Intervals.of_times(t)
-    decrease = intervals.first_below(0.0)
-    if decrease is not None:
-        raise ValueError(f"times decrease at line {line_of(decrease + 1)}")
-    if rate_hz is not None:
-        rate_hz = check_nominal_rate_hz(rate_hz)
-    if not timestamped and rate_hz is None:
-        raise ValueError("a record without timestamps needs rate_hz")
-    if n < 2 and rate_hz is None:
-        raise ValueError("one timestamped sample has no rate; give rate_hz")
+    rate_hz = _check_times(t, intervals, rate_hz, timestamped, line_of)
     duration = float(t[-1] - t[0])
-    if duration == 0 and rate_hz is None:
-        raise ValueError(f"all {n} timestamps are equal ({t[0]:g} s): they give no rate")
     if resolution_s is None:
         resolution_s = _resolution(t) if timestamped else 0.0
 
@@ -301,15 +289,10 @@ def describe_sampling(
         jitter, jitter_rms = _jitter(intervals, nominal, gap_limit, rounding, regular.n)
     else:
         jitter = jitter_rms = 0.0
-    jittery = timestamped and jitter > tol
-    verdict = {
-        (False, False): "uniform",
-        (False, True): "jitter",
-        (True, False): "gaps",
-        (True, True): "irregular",
-    }[(bool(gaps or breaks), bool(jittery))]
     if bursts is not None:
         verdict = "bursty"
+    else:
+        verdict = _VERDICTS[(bool(gaps or breaks), bool(timestamped and jitter > tol))]
     return Sampling(
         n=n,
         # 9 significant digits: the nominal rate, not the float noise of a mean of intervals
@@ -329,6 +312,34 @@ def describe_sampling(
         verdict=verdict,
         bursts=bursts,
     )
+
+
+#: The verdict of a record that is not bursty, by (gaps or breaks, jitter above tolerance).
+_VERDICTS = {
+    (False, False): "uniform",
+    (False, True): "jitter",
+    (True, False): "gaps",
+    (True, True): "irregular",
+}
+
+
+def _check_times(t, intervals, rate_hz, timestamped, line_of):
+    """Refuse what no sampling can be described from; returns the checked ``rate_hz``."""
+    n = t.size
+    if n == 0:
+        raise ValueError("no samples")
+    decrease = intervals.first_below(0.0)
+    if decrease is not None:
+        raise ValueError(f"times decrease at line {line_of(decrease + 1)}")
+    if rate_hz is not None:
+        rate_hz = check_nominal_rate_hz(rate_hz)
+    if not timestamped and rate_hz is None:
+        raise ValueError("a record without timestamps needs rate_hz")
+    if n < 2 and rate_hz is None:
+        raise ValueError("one timestamped sample has no rate; give rate_hz")
+    if t[-1] == t[0] and rate_hz is None:
+        raise ValueError(f"all {n} timestamps are equal ({t[0]:g} s): they give no rate")
+    return rate_hz
 
 
 @dataclass(frozen=True)
