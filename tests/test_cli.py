@@ -240,7 +240,7 @@ def test_no_output_overwrites_an_input_or_an_existing_file(tmp_path):
 
 def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     from imulib import cli
-    from imulib.cli import common
+    from imulib.cli import outputs
 
     keep = pololu_log(tmp_path / "keep.log", [(1, 2, 16384)] * 5)
     out = tmp_path / "o.csv"
@@ -250,7 +250,7 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
             fh.write("t_s,ax")  # half a file, then the run dies
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(common, "write_table", interrupted)
+    monkeypatch.setattr(outputs, "write_table", interrupted)
     # issue 25: an interrupt is one line and the conventional status 128 + SIGINT, no traceback
     assert (
         cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)]) == 130

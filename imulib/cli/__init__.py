@@ -18,8 +18,8 @@ Examples::
 One module per sub-command (:mod:`~imulib.cli.decode`, :mod:`~imulib.cli.allan`,
 :mod:`~imulib.cli.kalman`, :mod:`~imulib.cli.track`, :mod:`~imulib.cli.calibrate`), each
 with ``add_parser`` and ``run``: it parses, calls the library, and prints. What they share
-(input, output, reporting) is :mod:`imulib.cli.common`; every analysis decision is the
-library's.
+(input and reporting) is :mod:`imulib.cli.common`, their outputs :mod:`imulib.cli.outputs`;
+every analysis decision is the library's.
 """
 
 from __future__ import annotations

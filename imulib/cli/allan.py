@@ -11,22 +11,24 @@ import pandas as pd
 
 from ..sampling import uniform_record
 from .common import (
-    FIGURE_FORMATS,
     CliError,
     Progress,
     UsageError,
     add_input_options,
     channel_warnings,
-    check_outputs,
-    figure_title,
     numeric_column,
-    print_json,
-    pyplot,
     read_input,
     report_input,
     sample_times,
-    save_figure,
     warn,
+)
+from .outputs import (
+    FIGURE_FORMATS,
+    check_outputs,
+    figure_title,
+    print_json,
+    pyplot,
+    save_figure,
     write_csv,
     writing,
 )

@@ -8,16 +8,13 @@ from ..units import STANDARD_GRAVITY_MPS2
 from .common import (
     UsageError,
     add_input_options,
-    check_outputs,
     numeric_column,
     positive,
-    print_json,
     read_input,
     report_input,
     warn,
-    write_csv,
-    writing,
 )
+from .outputs import check_outputs, print_json, write_csv, writing
 
 __all__ = ["add_parser", "run"]
 

@@ -4,17 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from .common import (
-    add_input_options,
-    channel_warnings,
-    check_outputs,
-    print_json,
-    read_input,
-    report_input,
-    write,
-    write_csv,
-    writing,
-)
+from .common import add_input_options, channel_warnings, read_input, report_input
+from .outputs import check_outputs, print_json, write, write_csv, writing
 
 __all__ = ["add_parser", "run"]
 

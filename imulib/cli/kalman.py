@@ -9,21 +9,23 @@ import numpy as np
 import pandas as pd
 
 from .common import (
-    FIGURE_FORMATS,
     CliError,
     add_input_options,
     channel_warnings,
-    check_outputs,
-    figure_title,
     numeric_column,
     positive,
-    print_json,
-    pyplot,
     read_input,
     report_input,
     sample_times,
-    save_figure,
     warn,
+)
+from .outputs import (
+    FIGURE_FORMATS,
+    check_outputs,
+    figure_title,
+    print_json,
+    pyplot,
+    save_figure,
     write_csv,
     writing,
 )

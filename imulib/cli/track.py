@@ -5,16 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import (
+from .common import CliError, add_input_options, input_file, positive, read_input, report_input
+from .outputs import (
     FIGURE_FORMATS,
-    CliError,
-    add_input_options,
     check_outputs,
-    input_file,
-    positive,
     print_json,
-    read_input,
-    report_input,
     save_figure,
     write,
     write_csv,
