@@ -403,27 +403,106 @@ def adev_stream(
 
 
 def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> AllanDeviation:
-    N, C = phase.N, phase.C
-    small = [int(m) for m in ms if 2 * m <= C]
-    large = [int(m) for m in ms if 2 * m > C]
-    H = 2 * max(small) if small else 0
-    sumsq = dict.fromkeys(ms.tolist(), 0.0)
-    accs = {int(m): NoiseIdAccumulator(N // int(m)) for m in ms}
-    multiples = {m: [] for m in large}  # P at multiples of m: the few cluster sums of long τ
+    """The second pass: every τ's sum of squared second differences and noise-identification
+    points, a block of ``phase.C`` samples at a time (:class:`_LagSums`)."""
+    lags = _LagSums(phase, ms)
+    # The τ of one block are independent: two threads (NumPy releases the GIL in its loops)
+    # nearly halve the wall time. Each τ's block sums are still added in block order, so the
+    # result does not depend on scheduling.
+    workers = max(1, min(2, os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for blk in range(n_blocks):
+            jobs = lags.submit_block(pool, blk)
+            if blk + 1 < n_blocks:
+                # While the threads work on this block, build the chunks the next one reads
+                # (the cache only grows here: this block's chunks stay until it is done).
+                for k in sorted(lags.needed(blk + 1)):
+                    phase.chunk(k)
+            for m, job in jobs:
+                lags.sumsq[m] += job.result()
+            tick()
+    for m in lags.large:
+        pm = np.concatenate(lags.multiples[m])
+        lags.accs[m].add(np.diff(pm)[: phase.N // m])
+    return finish(
+        m=ms,
+        sumsq=np.array([lags.sumsq[int(m)] for m in ms]),
+        n_terms=phase.N + 1 - 2 * ms,
+        ids=[lags.accs[int(m)].alpha() for m in ms],
+        n_samples=phase.N,
+        rate_hz=rate,
+        unit=unit,
+        ci=ci,
+        confidence=confidence,
+        overlapping=True,
+    )
 
-    # Work arrays of each thread, reused from block to block (no fresh pages per τ and block).
-    local = threading.local()
 
-    def work(size: int) -> tuple[np.ndarray, np.ndarray]:
+class _LagSums:
+    """Per τ (averaging factor m): the running sum of squared second differences of the
+    cluster sums, and the noise-identification accumulator.
+
+    A short lag (2m within a chunk) is computed from the block's own window; a long lag from
+    three windows m apart (the block's and the two ahead), whose values at multiples of m are
+    also kept for its noise identification (few: N / m of them).
+    """
+
+    def __init__(self, phase, ms):
+        self.phase, self.N, self.C = phase, phase.N, phase.C
+        self.small = [int(m) for m in ms if 2 * m <= self.C]
+        self.large = [int(m) for m in ms if 2 * m > self.C]
+        self.H = 2 * max(self.small) if self.small else 0
+        self.sumsq = dict.fromkeys(ms.tolist(), 0.0)
+        self.accs = {int(m): NoiseIdAccumulator(self.N // int(m)) for m in ms}
+        self.multiples = {m: [] for m in self.large}  # P at multiples of m (long τ)
+        # Work arrays of each thread, reused from block to block (no fresh pages per τ, block).
+        self._local = threading.local()
+        self._joined = np.empty(self.C + self.H + 1)  # a window spanning two chunks (reused)
+
+    def _work(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        local = self._local
         if getattr(local, "size", 0) < size:
             local.size, local.arrays = size, (np.empty(size), np.empty(size))
         return local.arrays
 
-    def small_task(m: int, W: np.ndarray, i0: int) -> float:
+    def _window_end(self, i0: int) -> int:
+        return max(min(i0 + self.C + self.H, self.N + 1), i0 + 1)
+
+    def needed(self, blk: int) -> set[int]:
+        """The chunks block ``blk`` reads: its window, and the long lags' windows ahead."""
+        i0, N, phase = blk * self.C, self.N, self.phase
+        keep = phase.chunks_of(i0, self._window_end(i0))
+        for m in self.large:
+            i1 = min(i0 + self.C, N + 1 - 2 * m)
+            if i1 > i0:
+                keep |= phase.chunks_of(i0 + m, i1 + m) | phase.chunks_of(i0 + 2 * m, i1 + 2 * m)
+        return keep
+
+    def submit_block(self, pool, blk: int) -> list:
+        """Queue every τ's work on block ``blk``: ``[(m, future of its sum of squares)]``."""
+        i0, C, N, phase = blk * self.C, self.C, self.N, self.phase
+        phase.retain(self.needed(blk), blk)
+        W = phase.window(i0, self._window_end(i0), out=self._joined)
+        jobs = [(m, pool.submit(self._small, m, W, i0)) for m in self.small]
+        for m in self.large:
+            i1 = min(i0 + C, N + 1 - 2 * m)
+            if i1 > i0:
+                # Windows come from the (single-threaded) cache before the job is queued.
+                B = phase.window(i0 + m, i1 + m)
+                Cw = phase.window(i0 + 2 * m, i1 + 2 * m)
+                jobs.append((m, pool.submit(self._large, W[: i1 - i0], B, Cw)))
+            first = -(-i0 // m) * m
+            stop = min(i0 + C, N + 1)
+            if first < stop:
+                self.multiples[m].append(W[first - i0 : stop - i0 : m].copy())
+        return jobs
+
+    def _small(self, m: int, W: np.ndarray, i0: int) -> float:
+        C, N, acc = self.C, self.N, self.accs[m]
         e = min(i0 + C + m, N + 1 - m)  # end of the cluster-sum indices this block needs
         if e <= i0:
             return 0.0
-        d_work, v_work = work(C + C // 2 + 1)
+        d_work, v_work = self._work(C + C // 2 + 1)
         D = np.subtract(W[m : e - i0 + m], W[: e - i0], out=d_work[: e - i0])
         i1 = min(i0 + C, N + 1 - 2 * m)
         out = 0.0
@@ -432,71 +511,12 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
             out = dot(v, v)
         first = -(-i0 // m) * m
         stop = min(i0 + C, N - m + 1)
-        if first < stop and accs[m].length >= MIN_NOISE_ID_POINTS:
-            accs[m].add(D[first - i0 : stop - i0 : m])
+        if first < stop and acc.length >= MIN_NOISE_ID_POINTS:
+            acc.add(D[first - i0 : stop - i0 : m])
         return out
 
-    def large_task(A: np.ndarray, B: np.ndarray, Cw: np.ndarray) -> float:
-        v = np.subtract(Cw, B, out=work(C + C // 2 + 1)[1][: B.size])
+    def _large(self, A: np.ndarray, B: np.ndarray, Cw: np.ndarray) -> float:
+        v = np.subtract(Cw, B, out=self._work(self.C + self.C // 2 + 1)[1][: B.size])
         v -= B
         v += A
         return dot(v, v)
-
-    # The τ of one block are independent: two threads (NumPy releases the GIL in its loops)
-    # nearly halve the wall time. Each τ's block sums are still added in block order, so the
-    # result does not depend on scheduling.
-    workers = max(1, min(2, os.cpu_count() or 1))
-    joined = np.empty(C + H + 1)  # the block's window when it spans two chunks (reused)
-
-    def needed(blk: int) -> set[int]:
-        """The chunks block ``blk`` reads: its window, and the long lags' windows ahead."""
-        i0 = blk * C
-        keep = phase.chunks_of(i0, max(min(i0 + C + H, N + 1), i0 + 1))
-        for m in large:
-            i1 = min(i0 + C, N + 1 - 2 * m)
-            if i1 > i0:
-                keep |= phase.chunks_of(i0 + m, i1 + m) | phase.chunks_of(i0 + 2 * m, i1 + 2 * m)
-        return keep
-
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        for blk in range(n_blocks):
-            i0 = blk * C
-            w_end = max(min(i0 + C + H, N + 1), i0 + 1)
-            phase.retain(needed(blk), blk)
-            W = phase.window(i0, w_end, out=joined)
-            jobs = [(m, pool.submit(small_task, m, W, i0)) for m in small]
-            for m in large:
-                i1 = min(i0 + C, N + 1 - 2 * m)
-                if i1 > i0:
-                    # Windows come from the (single-threaded) cache before the job is queued.
-                    B = phase.window(i0 + m, i1 + m)
-                    Cw = phase.window(i0 + 2 * m, i1 + 2 * m)
-                    jobs.append((m, pool.submit(large_task, W[: i1 - i0], B, Cw)))
-                first = -(-i0 // m) * m
-                stop = min(i0 + C, N + 1)
-                if first < stop:
-                    multiples[m].append(W[first - i0 : stop - i0 : m].copy())
-            if blk + 1 < n_blocks:
-                # While the threads work on this block, build the chunks the next one reads
-                # (the cache only grows here: this block's chunks stay until it is done).
-                for k in sorted(needed(blk + 1)):
-                    phase.chunk(k)
-            for m, job in jobs:
-                sumsq[m] += job.result()
-            tick()
-    for m in large:
-        pm = np.concatenate(multiples[m])
-        accs[m].add(np.diff(pm)[: N // m])
-    n_terms = N + 1 - 2 * ms
-    return finish(
-        m=ms,
-        sumsq=np.array([sumsq[int(m)] for m in ms]),
-        n_terms=n_terms,
-        ids=[accs[int(m)].alpha() for m in ms],
-        n_samples=N,
-        rate_hz=rate,
-        unit=unit,
-        ci=ci,
-        confidence=confidence,
-        overlapping=True,
-    )
