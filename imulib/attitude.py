@@ -62,6 +62,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import quaternion
+from .quaternion import exp as quat_exp
+from .quaternion import matrix as quat_to_matrix
+from .quaternion import multiply as quat_multiply
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -84,46 +88,6 @@ def skew(v) -> np.ndarray:
     """The cross-product matrix [v]×, so that [v]× u = v × u."""
     x, y, z = v
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def quat_multiply(p, q) -> np.ndarray:
-    """Hamilton product p ⊗ q of scalar-first quaternions (broadcasts over leading axes)."""
-    p, q = np.asarray(p, float), np.asarray(q, float)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
-
-
-def quat_exp(rotvec) -> np.ndarray:
-    """Exp(θ): the unit quaternion of the rotation vector θ (rad) (Sola 2017, eq. 101)."""
-    rotvec = np.asarray(rotvec, float)
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    # sin(θ/2)/θ, with its series near 0
-    k = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5)
-    return np.concatenate([np.cos(half), k * rotvec], axis=-1)
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix R(q) (sensor → navigation) of scalar-first unit quaternions."""
-    q = np.asarray(q, float)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
 
 
 def quat_from_accel(f) -> np.ndarray:
@@ -257,37 +221,6 @@ class AttitudeResult:
         return np.sqrt(self._nav_cov(slice(0, 3))[:, 2, 2])
 
 
-def _qmul(p, q):
-    """Hamilton product of two single quaternions (the per-sample fast path)."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return np.array(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
-    )
-
-
-def _qexp(v):
-    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    k = math.sin(0.5 * angle) / angle if angle > 1e-8 else 0.5
-    return np.array([math.cos(0.5 * angle), k * v[0], k * v[1], k * v[2]])
-
-
-def _rotmat(q):
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
     """One propagation step: quaternion, gyro bias, error covariance (module docstring).
 
@@ -296,14 +229,14 @@ def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gy
     """
     n = P.shape[0]
     rate = omega - b
-    dq = _qexp(rate * dt)
+    dq = quaternion.exp_single(rate * dt)
     F = np.eye(n)
-    F[:3, :3] = _rotmat(dq).T
+    F[:3, :3] = quaternion.matrix_single(dq).T
     F[:3, 3:6] = -dt * np.eye(3)
     angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
     Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3
                 + [0.0] * (n - 9))  # fmt: skip
-    q = _qmul(q, dq)
+    q = quaternion.multiply_single(q, dq)
     return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
 
 
@@ -313,7 +246,7 @@ def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     Without ``accel_scale`` (M = 0, not estimated) H = [[g_s]×, 0, I] is 3 × 9; with it
     H = [(I + M)[g_s]×, 0, I, I ⊗ g_sᵀ] is 3 × 18 (M row-major in the state).
     """
-    gravity = g * _rotmat(q)[2]  # g_s = R^T g e_z: the third row of R
+    gravity = g * quaternion.matrix_single(q)[2]  # g_s = R^T g e_z: the third row of R
     if accel_scale is None:
         H = np.zeros((3, 9))
         H[:, :3] = skew(gravity)
@@ -344,7 +277,7 @@ def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
     K = HP.T @ S_inv
     nu = f - h
     dx = K @ nu
-    q = _qmul(q, _qexp(dx[:3]))
+    q = quaternion.multiply_single(q, quaternion.exp_single(dx[:3]))
     IKH = np.eye(P.shape[0]) - K @ H
     P = IKH @ P @ IKH.T + var * (K @ K.T)
     if M is not None:
@@ -361,7 +294,7 @@ def heading_model(q, mag):
     navigation components): the heading error, and the tilt error's leak of the vertical field
     into the horizontal. Returns α (rad) and H (3,).
     """
-    R = _rotmat(q)
+    R = quaternion.matrix_single(q)
     m = R @ mag
     bh2 = m[0] * m[0] + m[1] * m[1]
     h = np.array([-m[2] * m[0] / bh2, -m[2] * m[1] / bh2, 1.0])
@@ -376,7 +309,7 @@ def heading_update(q, b, beta, M, P, mag, alpha0, heading_var):
     s = H_theta @ ph[:3] + heading_var
     K = ph / s
     dx = K * nu
-    q = _qmul(q, _qexp(dx[:3]))
+    q = quaternion.multiply_single(q, quaternion.exp_single(dx[:3]))
     IKH = np.eye(P.shape[0])
     IKH[:, :3] -= np.outer(K, H_theta)
     P = IKH @ P @ IKH.T + heading_var * np.outer(K, K)
@@ -394,7 +327,7 @@ def field_is_undisturbed(q, mag, reference, norm_tol, dip_tol):
     ``norm_tol`` of the norm and the dip within ``dip_tol`` (rad) of the reference.
     """
     norm = math.sqrt(mag @ mag)
-    dip = math.asin(max(-1.0, min(1.0, -(_rotmat(q)[2] @ mag) / norm)))
+    dip = math.asin(max(-1.0, min(1.0, -(quaternion.matrix_single(q)[2] @ mag) / norm)))
     return abs(norm / reference[0] - 1.0) <= norm_tol and abs(dip - reference[1]) <= dip_tol
 
 

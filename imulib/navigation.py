@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude import AttitudeResult, quat_to_matrix
+from . import quaternion
+from .attitude import AttitudeResult
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -56,7 +57,7 @@ def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVIT
     """
     f = np.asarray(accel_mps2, float) - att.accel_bias
     f = np.linalg.solve(np.eye(3) + att.accel_scale, f[..., None])[..., 0]
-    return np.einsum("nij,nj->ni", quat_to_matrix(att.q), f) - [0.0, 0.0, g]
+    return np.einsum("nij,nj->ni", quaternion.matrix(att.q), f) - [0.0, 0.0, g]
 
 
 def detect_still(
@@ -483,7 +484,7 @@ def track(
     )  # fmt: skip
     if smooth:
         pos = smooth_position(pos)
-    R = quat_to_matrix(att.q)
+    R = quaternion.matrix(att.q)
     heading = np.unwrap(np.arctan2(R[:, 1, 0], R[:, 0, 0]))
     n = t.size
     flags = [
@@ -584,8 +585,6 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
     """
     from scipy.spatial.transform import Rotation, Slerp
 
-    from .attitude import quat_exp, quat_multiply
-
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
     q = df[_TRUTH_Q].to_numpy(float)
     p = df[_TRUTH_P].to_numpy(float)
@@ -594,9 +593,9 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
         slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
         q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]
         p = np.column_stack([np.interp(t - latency_s, t, p[:, i]) for i in range(3)])
-    R0 = quat_to_matrix(q[0])
+    R0 = quaternion.matrix(q[0])
     yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
-    q_nav = quat_multiply(quat_exp([0.0, 0.0, -yaw0]), q)
+    q_nav = quaternion.multiply(quaternion.exp([0.0, 0.0, -yaw0]), q)
     c, s = np.cos(yaw0), np.sin(yaw0)
     Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     return q_nav, (p - p[0]) @ Rz_inv.T

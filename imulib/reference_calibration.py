@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import polar
 
+from . import quaternion
 from .navigation import _GYRO, truth_in_nav_frame, truth_ok
 
 __all__ = [
@@ -245,7 +246,6 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
     rate : (n,) ndarray
         Mean gyro norm of each window, rad/s (to select quasi-static windows).
     """
-    from .attitude import quat_to_matrix
     from .sensors import STANDARD_GRAVITY_MPS2
 
     t = df["t_s"].to_numpy(float)
@@ -270,7 +270,7 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
     for j, (i0, i1) in enumerate(idx[1:-1], start=1):
         if not ok[i0:i1].all():
             continue
-        Rm = quat_to_matrix(q_nav[(i0 + i1) // 2])
+        Rm = quaternion.matrix(q_nav[(i0 + i1) // 2])
         measured.append(f[i0:i1].mean(axis=0))
         reference.append(Rm.T @ (acc[j] + [0.0, 0.0, STANDARD_GRAVITY_MPS2]))
         rate.append(w[i0:i1].mean())

@@ -18,6 +18,8 @@ from statistics import NormalDist
 
 import numpy as np
 
+from . import quaternion
+
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
     "leave_one_group_out", "honesty", "attitude_error_deg",
@@ -43,9 +45,7 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
     is the circular mean of the relative rotations' headings, and the error is the angle of
     Rz(ψ)ᵀ R_true R_estᵀ. Returns the per-sample angles (deg) and ψ (rad).
     """
-    from .attitude import quat_to_matrix
-
-    rel = quat_to_matrix(q_true) @ np.swapaxes(quat_to_matrix(q_est), -1, -2)
+    rel = quaternion.matrix(q_true) @ np.swapaxes(quaternion.matrix(q_est), -1, -2)
     yaw = np.arctan2(rel[:, 1, 0] - rel[:, 0, 1], rel[:, 0, 0] + rel[:, 1, 1])
     psi = float(np.arctan2(np.mean(np.sin(yaw)), np.mean(np.cos(yaw))))
     c, s = math.cos(psi), math.sin(psi)

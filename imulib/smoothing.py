@@ -33,6 +33,8 @@ import dataclasses
 
 import numpy as np
 
+from . import quaternion
+
 __all__ = ["smoother_gains", "rts_smooth", "smooth_attitude", "quat_log"]
 
 
@@ -84,14 +86,8 @@ def rts_smooth(x_filt, P_filt, x_pred, P_pred, F):
     return x_s, P_s
 
 
-def quat_log(q) -> np.ndarray:
-    """Log(q): the rotation vector (rad) of a scalar-first unit quaternion (inverse of quat_exp)."""
-    q = np.asarray(q, float)
-    q = np.where(q[..., :1] < 0, -q, q)  # the shorter way round
-    s = np.linalg.norm(q[..., 1:], axis=-1, keepdims=True)
-    angle = 2 * np.arctan2(s, q[..., :1])
-    k = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return k * q[..., 1:]
+#: Log(q), the rotation vector of a unit quaternion: :func:`imulib.quaternion.log`.
+quat_log = quaternion.log
 
 
 def smooth_attitude(att):
@@ -101,25 +97,23 @@ def smooth_attitude(att):
     Returns an :class:`imulib.attitude.AttitudeResult` of the same shape whose q, biases and
     P are the smoothed ones (NIS and gate flags are the filter's).
     """
-    from .attitude import _qexp, _qmul
-
     if att.q_prior is None:
         raise ValueError("the attitude run has no stored predictions: run it with keep_prior=True")
     n_states = att.P.shape[1]
     C = smoother_gains(att.P, att.P_prior, att.F)
     # rotation part of x_{k+1|N} ⊖ x_{k+1|k}; the prediction keeps b, β and M
-    conj = att.q_prior * [1.0, -1.0, -1.0, -1.0]
+    conj = quaternion.conjugate(att.q_prior)
     q_s, b_s, beta_s = att.q.copy(), att.bias.copy(), att.accel_bias.copy()
     M_s, P_s = att.accel_scale.copy(), att.P.copy()
     d = np.empty(n_states)
     for k in range(len(q_s) - 2, -1, -1):
-        d[:3] = quat_log(_qmul(conj[k + 1], q_s[k + 1]))
+        d[:3] = quaternion.log(quaternion.multiply_single(conj[k + 1], q_s[k + 1]))
         d[3:6] = b_s[k + 1] - att.bias[k]
         d[6:9] = beta_s[k + 1] - att.accel_bias[k]
         if n_states > 9:
             d[9:] = (M_s[k + 1] - att.accel_scale[k]).ravel()
         dx = C[k] @ d
-        q = _qmul(q_s[k], _qexp(dx[:3]))
+        q = quaternion.multiply_single(q_s[k], quaternion.exp_single(dx[:3]))
         q_s[k] = q / np.linalg.norm(q)
         b_s[k] += dx[3:6]
         beta_s[k] += dx[6:9]
