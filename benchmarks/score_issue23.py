@@ -96,7 +96,9 @@ def main(out_path):
     tilt, libs = {}, {}
     for key, d in records.items():
         t = d["t_s"].to_numpy()
-        w, f, _ = cal[key].apply(d[navigation._GYRO].to_numpy(), d[navigation._ACCEL].to_numpy())
+        w, f, _ = cal[key].apply(
+            d[navigation.GYRO_COLUMNS].to_numpy(), d[navigation.ACCEL_COLUMNS].to_numpy()
+        )
         tilt[key] = {}
         for gn, an in GRID:
             att = attitude.attitude_ekf(t, w, f, gyro_noise=gn, accel_noise=an, **EKF_FIXED)

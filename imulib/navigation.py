@@ -46,6 +46,7 @@ __all__ = [
     "nav_acceleration", "detect_still", "leaked_gravity_std", "simulate_leaked_gravity",
     "wiener_position", "wiener_steps", "smooth_position", "track", "truth_latency",
     "truth_in_nav_frame", "truth_ok", "evaluate", "nis_verdict", "track_command",
+    "ACCEL_COLUMNS", "GYRO_COLUMNS", "MAG_COLUMNS", "TRUTH_Q_COLUMNS", "TRUTH_P_COLUMNS",
 ]  # fmt: skip
 
 
@@ -389,11 +390,14 @@ TRACK_EXTRA_COLUMNS = (
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
     "mag_used",
 )  # fmt: skip
-_ACCEL = ["ax_mps2", "ay_mps2", "az_mps2"]
-_GYRO = ["gx_rads", "gy_rads", "gz_rads"]
-_MAG = ["mx_T", "my_T", "mz_T"]
-_TRUTH_Q = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
-_TRUTH_P = ["truth_x_m", "truth_y_m", "truth_z_m"]
+#: The log columns :func:`track` reads (as :func:`imulib.read_log` names them): specific
+#: force, angular rate, magnetic field (sensor axes), and the robot's truth orientation
+#: (scalar first) and position. Lists, so that ``df[GYRO_COLUMNS]`` selects the columns.
+ACCEL_COLUMNS = ["ax_mps2", "ay_mps2", "az_mps2"]
+GYRO_COLUMNS = ["gx_rads", "gy_rads", "gz_rads"]
+MAG_COLUMNS = ["mx_T", "my_T", "mz_T"]
+TRUTH_Q_COLUMNS = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
+TRUTH_P_COLUMNS = ["truth_x_m", "truth_y_m", "truth_z_m"]
 
 
 #: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
@@ -450,20 +454,20 @@ def track(
 
     from .attitude import attitude_ekf
 
-    missing = [c for c in ["t_s", *_ACCEL, *_GYRO] if c not in df.columns]
+    missing = [c for c in ["t_s", *ACCEL_COLUMNS, *GYRO_COLUMNS] if c not in df.columns]
     if missing:
         raise ValueError(f"the log has no column(s) {missing}: track needs t_s, accel and gyro")
     if zupt not in ("auto", "off", True, False):
         raise ValueError(f"zupt must be 'auto' or 'off', got {zupt!r}")
     t = df["t_s"].to_numpy(float)
-    f, w = df[_ACCEL].to_numpy(float), df[_GYRO].to_numpy(float)
+    f, w = df[ACCEL_COLUMNS].to_numpy(float), df[GYRO_COLUMNS].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
-        if any(c not in df.columns for c in _MAG):
-            raise ValueError(f"--mag needs the magnetometer columns {_MAG}")
-        m, info["mag"] = _calibrated_field(df[_MAG].to_numpy(float), f, calibration)
+        if any(c not in df.columns for c in MAG_COLUMNS):
+            raise ValueError(f"--mag needs the magnetometer columns {MAG_COLUMNS}")
+        m, info["mag"] = _calibrated_field(df[MAG_COLUMNS].to_numpy(float), f, calibration)
         options |= {"mag_reference": info["mag"]["reference"]}
     if calibration is not None:
         w, f, _ = calibration.apply(w, f)
@@ -551,12 +555,12 @@ def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float
     from scipy.spatial.transform import Rotation, Slerp
 
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    rot = Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]])
+    rot = Rotation.from_quat(df[TRUTH_Q_COLUMNS].to_numpy(float)[ok][:, [1, 2, 3, 0]])
     slerp = Slerp(t[ok], rot)
     h = 0.05
     grid = np.arange(t[ok][0] + h + max_lag_s, t[ok][-1] - h - max_lag_s, step_s)
     w_truth = (slerp(grid - h).inv() * slerp(grid + h)).magnitude() / (2 * h)
-    w_gyro = np.interp(grid, t, np.linalg.norm(df[_GYRO].to_numpy(float), axis=1))
+    w_gyro = np.interp(grid, t, np.linalg.norm(df[GYRO_COLUMNS].to_numpy(float), axis=1))
     w_gyro = np.convolve(w_gyro, np.ones(20) / 20, "same")
     lags = np.arange(-int(max_lag_s / step_s), int(max_lag_s / step_s) + 1)
     corr = [np.corrcoef(np.roll(w_truth, lag), w_gyro)[0, 1] for lag in lags]
@@ -586,8 +590,8 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
     from scipy.spatial.transform import Rotation, Slerp
 
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    q = df[_TRUTH_Q].to_numpy(float)
-    p = df[_TRUTH_P].to_numpy(float)
+    q = df[TRUTH_Q_COLUMNS].to_numpy(float)
+    p = df[TRUTH_P_COLUMNS].to_numpy(float)
     if latency_s:
         tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
         slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
@@ -706,7 +710,7 @@ def track_command(df, *, plot=False, title="", calibration=None, **options):
     }
     summary |= info
     summary["attitude_nis"] = nis_verdict(att.nis, 3)
-    has_truth = all(c in df.columns for c in (*_TRUTH_Q, *_TRUTH_P))
+    has_truth = all(c in df.columns for c in (*TRUTH_Q_COLUMNS, *TRUTH_P_COLUMNS))
     if has_truth:
         from .scoring import best_shift
 

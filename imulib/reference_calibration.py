@@ -33,7 +33,7 @@ import numpy as np
 from scipy.linalg import polar
 
 from . import quaternion
-from .navigation import _GYRO, truth_in_nav_frame, truth_ok
+from .navigation import ACCEL_COLUMNS, GYRO_COLUMNS, truth_in_nav_frame, truth_ok
 
 __all__ = [
     "GyroCalibration", "MountingChange", "gyro_against_reference", "mounting_change",
@@ -113,7 +113,7 @@ def _gyro_windows(df, latency_s, window_s, min_rate):
     from scipy.spatial.transform import Rotation
 
     t = df["t_s"].to_numpy(float)
-    w = df[_GYRO].to_numpy(float)
+    w = df[GYRO_COLUMNS].to_numpy(float)
     q_nav, _ = truth_in_nav_frame(df, latency_s)
     R = Rotation.from_quat(q_nav[:, [1, 2, 3, 0]])
     ok = truth_ok(df)
@@ -249,8 +249,8 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
     from .sensors import STANDARD_GRAVITY_MPS2
 
     t = df["t_s"].to_numpy(float)
-    f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
-    w = np.linalg.norm(df[_GYRO].to_numpy(float), axis=1)
+    f = df[ACCEL_COLUMNS].to_numpy(float)
+    w = np.linalg.norm(df[GYRO_COLUMNS].to_numpy(float), axis=1)
     q_nav, p_nav = truth_in_nav_frame(df, latency_s)
     ok = truth_ok(df)
     edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))

@@ -62,12 +62,14 @@ def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.
     """
     from scipy.spatial.transform import Rotation, Slerp
 
-    from .navigation import _TRUTH_Q, truth_ok
+    from .navigation import TRUTH_Q_COLUMNS, truth_ok
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)
     use = ok if samples is None else ok & np.asarray(samples, bool)
-    slerp = Slerp(t[ok], Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]]))
+    slerp = Slerp(
+        t[ok], Rotation.from_quat(df[TRUTH_Q_COLUMNS].to_numpy(float)[ok][:, [1, 2, 3, 0]])
+    )
     q_est = np.asarray(q_est, float)[use]
     out = np.empty(len(shifts_s))
     for i, s in enumerate(shifts_s):
