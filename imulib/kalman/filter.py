@@ -2,7 +2,8 @@
 
 The loop is the one chapter 3 writes out by hand (thesis eqs. 4.8-4.13, corrected; Bar-Shalom
 et al. 2001, §5.2.4), with the Joseph-form covariance update and the covariance symmetrised
-every step:
+every step: the predict and update of :mod:`imulib.kalman.core`, the one core under every filter
+of imulib,
 
     x⁻ = F x,               P⁻ = F P Fᵀ + Q
     S  = H P⁻ Hᵀ + R,       K  = P⁻ Hᵀ S⁻¹
@@ -26,6 +27,7 @@ import numpy as np
 
 from imulib.models import StateSpaceModel, discretize
 
+from . import core
 from ._checks import check_method, check_model, check_P0, check_x0, check_z
 from .exact import Covariance, constant_gain_tail
 
@@ -155,32 +157,6 @@ class KalmanBatchResult(CovarianceViews):
 # --------------------------------------------------------------------------------------------
 
 
-def _inverse(S: np.ndarray) -> np.ndarray:
-    # numpy's LAPACK call costs more than the arithmetic for the 1 x 1 and 2 x 2 innovation
-    # covariances of the thesis models; the closed forms are as accurate.
-    m = S.shape[0]
-    if m == 1:
-        return 1.0 / S
-    if m == 2:
-        a, b, c, d = S.ravel().tolist()
-        det = a * d - b * c
-        return np.array([[d / det, -b / det], [-c / det, a / det]])
-    return np.linalg.inv(S)
-
-
-def update_covariance(P_prior: np.ndarray, H: np.ndarray, R: np.ndarray, I: np.ndarray):
-    """Measurement update of the covariance, Joseph form, symmetrised. Returns P, K, S, S⁻¹."""
-    PHT = P_prior @ H.T
-    S = H @ PHT + R
-    # S is small and well conditioned (R is positive definite): an explicit inverse is as
-    # accurate as a solve here, and it is reused for the NIS.
-    S_inv = _inverse(S)
-    K = PHT @ S_inv
-    IKH = I - K @ H
-    P = IKH @ P_prior @ IKH.T + K @ R @ K.T
-    return (P + P.T) * 0.5, K, S, S_inv
-
-
 def _update_measured(x_prior, P_prior, z, H, R, I, mask):
     """The update with the measured components ``mask`` of z only (some of z is NaN).
 
@@ -193,12 +169,9 @@ def _update_measured(x_prior, P_prior, z, H, R, I, mask):
     if not mask.any():
         return x_prior, P_prior, K, nu, np.nan, 0
     Hm, Rm = H[mask], R[np.ix_(mask, mask)]
-    P, Km, _, Sm_inv = update_covariance(P_prior, Hm, Rm, I)
-    nu_m = z[:, mask] - x_prior @ Hm.T
-    x = x_prior + nu_m @ Km.T
-    nu[:, mask] = nu_m
+    x, P, Km, _, nu[:, mask], nis = core.update(x_prior, P_prior, z[:, mask], Hm, Rm, I)
     K[:, mask] = Km
-    return x, P, K, nu, ((nu_m @ Sm_inv) * nu_m).sum(axis=1), int(mask.sum())
+    return x, P, K, nu, nis, int(mask.sum())
 
 
 # --------------------------------------------------------------------------------------------
@@ -287,7 +260,6 @@ def _filter(
     n, m = model.n, model.m
     B, _, N = zT.shape
     I = np.eye(n)
-    FT, HT = F.T, H.T
 
     xT = np.empty((B, n, N))
     nuT = np.empty((B, m, N))
@@ -305,19 +277,14 @@ def _filter(
     for k in range(N):
         if steps is not None:  # this step's own interval (irregular sampling)
             F, Q = steps[0][steps[2][k]], steps[1][steps[2][k]]
-            FT = F.T
         # Predict (thesis eqs. 4.8-4.9): x⁻ = F x, P⁻ = F P Fᵀ + Q. The rows of x are runs.
-        P_prior = F @ P @ FT + Q
-        x_prior = x @ FT
+        x_prior, P_prior = core.predict(x, P, F, Q)
         # Update (eqs. 4.10-4.13): S, K, and P in Joseph form; then x = x⁻ + K (z − H x⁻).
         if complete is None or complete[k]:
-            P, K, S, S_inv = update_covariance(P_prior, H, R, I)
-            nu = zT[:, :, k] - x_prior @ HT
-            x = x_prior + nu @ K.T
-            nis_values[:, k] = ((nu @ S_inv) * nu).sum(axis=1)
+            x, P, K, S, nu, nis_values[:, k] = core.update(x_prior, P_prior, zT[:, :, k], H, R, I)
         else:
             # The predicted innovation covariance is defined whether or not z[k] was measured.
-            S = H @ P_prior @ HT + R
+            S = H @ P_prior @ H.T + R
             x, P, K, nu, nis_values[:, k], nis_dof[k] = _update_measured(
                 x_prior, P_prior, zT[:, :, k], H, R, I, finite[k]
             )

@@ -27,7 +27,7 @@ import scipy.linalg
 from imulib.models import StateSpaceModel, observability
 
 from ._checks import check_model, check_P0
-from .filter import update_covariance
+from .core import update_covariance
 
 
 @dataclass(frozen=True, eq=False)
