@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from math import isfinite
 
 import numpy as np
-from scipy.linalg import block_diag
 
 __all__ = [
     "Observability",
@@ -213,37 +212,52 @@ def _check_r(r: float | np.ndarray, m: int) -> np.ndarray:
     return R
 
 
-def _transition_block(dt: float, order: int) -> np.ndarray:
+def _transition_block(dt, order: int) -> np.ndarray:
     # Exact discretisation e^{A dt} of a chain of integrators (A nilpotent, so the series stops).
-    F = np.eye(order)
-    F[0, 1] = dt
+    # dt is a scalar, or an array of intervals: one block per interval, shape dt.shape + (o, o).
+    d = np.asarray(dt, dtype=np.float64)
+    F = np.broadcast_to(np.eye(order), d.shape + (order, order)).copy()
+    F[..., 0, 1] = d
     if order == 3:
-        F[1, 2] = dt
-        F[0, 2] = dt**2 / 2.0
+        F[..., 1, 2] = d
+        F[..., 0, 2] = d**2 / 2.0
     return F
 
 
-def _noise_gain_block(dt: float, order: int) -> np.ndarray:
+def _noise_gain_block(dt, order: int) -> np.ndarray:
+    d = np.asarray(dt, dtype=np.float64)
     if order == 2:
-        return np.array([[dt**2 / 2.0], [dt]])
-    return np.array([[dt**2 / 2.0], [dt], [1.0]])
+        return np.stack([d**2 / 2.0, d], axis=-1)[..., None]
+    return np.stack([d**2 / 2.0, d, np.ones_like(d)], axis=-1)[..., None]
 
 
-def _q_block(dt: float, order: int, q_form: str) -> np.ndarray:
+def _q_block(dt, order: int, q_form: str) -> np.ndarray:
+    d = np.asarray(dt, dtype=np.float64)
     if q_form == "discrete":
-        g = _noise_gain_block(dt, order)
-        return g @ g.T
+        g = _noise_gain_block(d, order)
+        return g @ g.mT
     if order == 2:
         # thesis eq. 4.21; Bar-Shalom et al. 2001, eq. 6.2.2-12
-        return np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-    # thesis eq. 4.31; Bar-Shalom et al. 2001, eq. 6.2.3-8
-    return np.array(
-        [
-            [dt**5 / 20.0, dt**4 / 8.0, dt**3 / 6.0],
-            [dt**4 / 8.0, dt**3 / 3.0, dt**2 / 2.0],
-            [dt**3 / 6.0, dt**2 / 2.0, dt],
+        rows = [[d**3 / 3.0, d**2 / 2.0], [d**2 / 2.0, d]]
+    else:
+        # thesis eq. 4.31; Bar-Shalom et al. 2001, eq. 6.2.3-8
+        rows = [
+            [d**5 / 20.0, d**4 / 8.0, d**3 / 6.0],
+            [d**4 / 8.0, d**3 / 3.0, d**2 / 2.0],
+            [d**3 / 6.0, d**2 / 2.0, d],
         ]
-    )
+    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+
+def _block_diagonal(blocks) -> np.ndarray:
+    """The blocks (each (..., r, c), one leading shape) on the diagonal, zeros elsewhere."""
+    rows, cols = sum(b.shape[-2] for b in blocks), sum(b.shape[-1] for b in blocks)
+    out = np.zeros(blocks[0].shape[:-2] + (rows, cols))
+    i = j = 0
+    for b in blocks:
+        out[..., i : i + b.shape[-2], j : j + b.shape[-1]] = b
+        i, j = i + b.shape[-2], j + b.shape[-1]
+    return out
 
 
 def _build(
@@ -272,9 +286,9 @@ def _build(
     H = np.zeros((len(rows), n))
     H[np.arange(len(rows)), rows] = 1.0
 
-    F = block_diag(*[_transition_block(dt, order)] * axes)
-    G = block_diag(*[_noise_gain_block(dt, order)] * axes)
-    Q = block_diag(*[_q_block(dt, order, q_form) * qa[a] for a in range(axes)])
+    F = _block_diagonal([_transition_block(dt, order)] * axes)
+    G = _block_diagonal([_noise_gain_block(dt, order)] * axes)
+    Q = _block_diagonal([_q_block(dt, order, q_form) * qa[a] for a in range(axes)])
     R = _check_r(r, len(rows))
 
     for array in (F, G, H, Q, R, qa):
@@ -464,7 +478,7 @@ def discretize(model: StateSpaceModel, dt_s) -> tuple[np.ndarray, np.ndarray, np
     """F and Q of ``model`` for each of the intervals ``dt_s`` (irregular sampling).
 
     The same exact discretisation as the constructors (thesis eqs. 4.18-4.21, 4.29-4.31),
-    evaluated once per distinct interval.
+    evaluated once per distinct interval, vectorised over the intervals.
 
     Parameters
     ----------
@@ -492,13 +506,8 @@ def discretize(model: StateSpaceModel, dt_s) -> tuple[np.ndarray, np.ndarray, np
     if not (np.isfinite(dt).all() and (dt >= 0).all()):
         raise ValueError("dt_s must be finite intervals ≥ 0 s")
     unique, index = np.unique(dt, return_inverse=True)
-    F = np.array([block_diag(*[_transition_block(d, model.order)] * model.axes) for d in unique])
-    Q = np.array(
-        [
-            block_diag(*[_q_block(d, model.order, model.q_form) * qa for qa in model.q])
-            for d in unique
-        ]
-    )
+    F = _block_diagonal([_transition_block(unique, model.order)] * model.axes)
+    Q = _block_diagonal([_q_block(unique, model.order, model.q_form) * qa for qa in model.q])
     return F, Q, index
 
 

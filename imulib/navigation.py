@@ -18,7 +18,7 @@ Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself sa
 machine vibrates), velocity and acceleration are measured as 0, which also measures ℓ.
 Position is never measured, so its σ keeps growing between stops.
 
-The loop is written out here (one step at a time) rather than calling
+The loop steps :mod:`imulib.kalman.core`'s predict and update itself rather than calling
 :func:`imulib.kalman.run`: the zero-velocity pseudo-measurements come and go mid-record.
 
 References
@@ -39,6 +39,8 @@ import numpy as np
 
 from . import quaternion
 from .attitude import AttitudeResult
+from .kalman import core
+from .models import constant_acceleration, discretize
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -256,26 +258,27 @@ def wiener_position(
         Ps, x_prior, P_prior = np.empty((n, m, 4, 4)), np.empty((n, m, 4)), np.empty((n, m, 4, 4))
         x_prior[0], P_prior[0], Fs = x, P, np.tile(np.eye(4), (n, 1, 1, 1))
     applied, rejected = still.copy(), np.zeros(n, bool)
-    F = np.eye(4)
-    measure_a, measure_v, measure_acc = np.array([0, 0, 1.0, 1.0]), np.eye(4)[1], np.eye(4)[2]
-    r_a = np.full(m, accel_noise**2)
+    F, Q, I = np.eye(4), np.zeros((m, 4, 4)), np.eye(4)
+    # z = a + ℓ + v; the zero-velocity update's pseudo-measurements v = 0 and a = 0
+    H_a, R_a = np.array([[0.0, 0.0, 1.0, 1.0]]), np.array([[accel_noise**2]])
+    H_v, R_v = np.eye(4)[1:2], np.array([[zupt_std**2]])
+    H_acc, R_acc = np.eye(4)[2:3], np.array([[still_accel_std**2]])
+    zero = np.zeros((m, 1))
     for k in range(n):
         if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
             F[:3, :3], F[3, 3] = F3[k - 1], phi[k - 1]
-            x = x @ F.T
-            P = F @ P @ F.T
-            P[:, :3, :3] += Q3[k - 1]
-            P[:, 3, 3] += _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            Q[:, :3, :3], Q[:, 3, 3] = Q3[k - 1], _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            x, P = core.predict(x, P, F, Q)
             if keep_prior:
                 x_prior[k], P_prior[k], Fs[k, 0] = x, P, F
-        x, P, nis[k] = _scalar_update(x, P, measure_a, a[k], r_a)
+        x, P, _, _, _, nis[k] = core.update(x, P, a[k][:, None], H_a, R_a, I)
         if still[k] and zupt_gate is not None and t[k] >= t[0] + rest_s:
-            velocity_nis = float(np.sum(x[:, 1] ** 2 / (P[:, 1, 1] + zupt_std**2)))
-            rejected[k] = velocity_nis > zupt_gate
+            # the velocity innovation's NIS, summed over the axes, against the χ² gate
+            rejected[k] = core.innovation(x, P, zero, H_v, R_v)[2].sum() > zupt_gate
             applied[k] = not rejected[k]
         if applied[k]:
-            x, P, _ = _scalar_update(x, P, measure_v, 0.0, zupt_std**2)
-            x, P, _ = _scalar_update(x, P, measure_acc, 0.0, still_accel_std**2)
+            x, P = core.update(x, P, zero, H_v, R_v, I)[:2]
+            x, P = core.update(x, P, zero, H_acc, R_acc, I)[:2]
         xs[k] = x
         stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
         if keep_prior:
@@ -345,37 +348,17 @@ def simulate_leaked_gravity(t_s, leak_std, *, leak_tau_s: float = 200.0, runs: i
 def wiener_steps(dt, jerk_psd: float):
     """F and Q of the per-axis constant-acceleration model for each interval in ``dt``.
 
-    The closed forms of :func:`imulib.models.constant_acceleration` (``q_form="continuous"``,
-    thesis eqs. 4.29 and 4.31), vectorised over the steps of an irregular record; the tests
-    check them against that function step by step.
+    :func:`imulib.models.discretize` of the one-axis :func:`imulib.models.constant_acceleration`
+    model (``q_form="continuous"``, thesis eqs. 4.29 and 4.31), for the steps of an irregular
+    record.
 
     Returns
     -------
     F, Q : (len(dt), 3, 3) ndarray
     """
-    d = np.asarray(dt, float)[:, None, None]
-    one, zero = np.ones_like(d), np.zeros_like(d)
-    F = np.block([[one, d, d**2 / 2], [zero, one, d], [zero, zero, one]])
-    Q = jerk_psd * np.block(
-        [[d**5 / 20, d**4 / 8, d**3 / 6], [d**4 / 8, d**3 / 3, d**2 / 2], [d**3 / 6, d**2 / 2, d]]
-    )
-    return F, Q
-
-
-def _scalar_update(x, P, h, z, r):
-    """Kalman update of each axis with one scalar measurement z = h·x + v, v ~ N(0, r).
-
-    ``x`` (axes, n), ``P`` (axes, n, n), ``z`` and ``r`` scalars or (axes,); Joseph form.
-    Returns x, P and each axis's NIS.
-    """
-    r = np.broadcast_to(np.asarray(r, float), x.shape[:1])
-    ph = P @ h
-    s = ph @ h + r
-    K = ph / s[:, None]
-    nu = z - x @ h
-    IKH = np.eye(h.size) - K[:, :, None] * h
-    P = IKH @ P @ np.swapaxes(IKH, 1, 2) + r[:, None, None] * K[:, :, None] * K[:, None, :]
-    return x + K * nu[:, None], P, nu * nu / s
+    model = constant_acceleration(1.0, jerk_psd, 1.0, axes=1)  # dt and r are not used here
+    F, Q, index = discretize(model, dt)
+    return F[index], Q[index]
 
 
 #: Columns of :func:`track`'s output (the ``imulib track --csv`` contract).
