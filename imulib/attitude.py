@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import quaternion
+from .kalman import core
 from .quaternion import exp as quat_exp
 from .quaternion import matrix as quat_to_matrix
 from .quaternion import multiply as quat_multiply
@@ -221,6 +222,11 @@ class AttitudeResult:
         return np.sqrt(self._nav_cov(slice(0, 3))[:, 2, 2])
 
 
+_EYE3 = np.eye(3)
+#: Identities of the two error-state sizes: [δθ, δb, δβ] and with δM.
+_EYE_ERROR_STATE = {9: np.eye(9), 18: np.eye(18)}
+
+
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
     """One propagation step: quaternion, gyro bias, error covariance (module docstring).
 
@@ -230,14 +236,14 @@ def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gy
     n = P.shape[0]
     rate = omega - b
     dq = quaternion.exp_single(rate * dt)
-    F = np.eye(n)
+    F = _EYE_ERROR_STATE[n].copy()
     F[:3, :3] = quaternion.matrix_single(dq).T
-    F[:3, 3:6] = -dt * np.eye(3)
+    F[:3, 3:6] = -dt * _EYE3
     angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
     Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3
                 + [0.0] * (n - 9))  # fmt: skip
     q = quaternion.multiply_single(q, dq)
-    return q / np.linalg.norm(q), b, F @ P @ F.T + Q, F, Q
+    return q / np.linalg.norm(q), b, core.propagate(P, F, Q), F, Q
 
 
 def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
@@ -250,12 +256,12 @@ def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     if accel_scale is None:
         H = np.zeros((3, 9))
         H[:, :3] = skew(gravity)
-        H[:, 6:] = np.eye(3)
+        H[:, 6:] = _EYE3
         return gravity + accel_bias, H
     scale = np.eye(3) + accel_scale
     H = np.zeros((3, 18))
     H[:, :3] = scale @ skew(gravity)
-    H[:, 6:9] = np.eye(3)
+    H[:, 6:9] = _EYE3
     H[:, 9:] = np.kron(np.eye(3), gravity)  # dh_i / dM_ij = g_s,j
     return scale @ gravity + accel_bias, H
 
@@ -271,18 +277,20 @@ def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
     if gate_cos is not None and f @ h < gate_cos * math.sqrt((f @ f) * (h @ h)):
         return q, b, beta, M, P, math.nan
     var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
-    HP = H @ P
-    S = HP @ H.T + var * np.eye(3)
-    S_inv = np.linalg.inv(S)
-    K = HP.T @ S_inv
-    nu = f - h
-    dx = K @ nu
+    dx, P, _, _, nis = core.correct(None, P, f - h, H, var * _EYE3, _identity(P.shape[0]))
+    return (*_inject(q, b, beta, M, dx), P, float(nis))
+
+
+def _identity(n: int) -> np.ndarray:
+    return _EYE_ERROR_STATE[n]
+
+
+def _inject(q, b, beta, M, dx):
+    """The error state δx into the nominal one: q ⊗ Exp(δθ), b + δb, β + δβ, M + δM."""
     q = quaternion.multiply_single(q, quaternion.exp_single(dx[:3]))
-    IKH = np.eye(P.shape[0]) - K @ H
-    P = IKH @ P @ IKH.T + var * (K @ K.T)
     if M is not None:
         M = M + dx[9:].reshape(3, 3)
-    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M, P, float(nu @ S_inv @ nu)
+    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M
 
 
 def heading_model(q, mag):
@@ -305,17 +313,11 @@ def heading_update(q, b, beta, M, P, mag, alpha0, heading_var):
     """One magnetometer heading update (scalar, Joseph form); returns q, b, β, M, P, NIS."""
     alpha, H_theta = heading_model(q, mag)
     nu = (alpha0 - alpha + math.pi) % (2 * math.pi) - math.pi
-    ph = P[:, :3] @ H_theta
-    s = H_theta @ ph[:3] + heading_var
-    K = ph / s
-    dx = K * nu
-    q = quaternion.multiply_single(q, quaternion.exp_single(dx[:3]))
-    IKH = np.eye(P.shape[0])
-    IKH[:, :3] -= np.outer(K, H_theta)
-    P = IKH @ P @ IKH.T + heading_var * np.outer(K, K)
-    if M is not None:
-        M = M + dx[9:].reshape(3, 3)
-    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M, P, nu * nu / s
+    H = np.zeros((1, P.shape[0]))
+    H[0, :3] = H_theta
+    R = np.array([[heading_var]])
+    dx, P, _, _, nis = core.correct(None, P, np.array([nu]), H, R, _identity(P.shape[0]))
+    return (*_inject(q, b, beta, M, dx), P, float(nis))
 
 
 def field_is_undisturbed(q, mag, reference, norm_tol, dip_tol):

@@ -74,6 +74,13 @@ def _rows_times(v, A):
     return (v[..., None, :] @ A)[..., 0, :]
 
 
+def _nis(nu, S_inv):
+    """νᵀ S⁻¹ ν of each row of ν."""
+    if nu.ndim == 1:  # one filter, one innovation vector
+        return nu @ S_inv @ nu
+    return (_rows_times(nu, S_inv) * nu).sum(axis=-1)
+
+
 def update_covariance(P_prior, H, R, I):
     """Measurement update of the covariance, Joseph form, symmetrised. Returns P, K, S, S⁻¹.
 
@@ -97,17 +104,18 @@ def innovation(x, P, z, H, R):
     """
     nu = z - x @ H.T
     S = H @ P @ H.T + R
-    return nu, S, (_rows_times(nu, _inverse(S)) * nu).sum(axis=-1)
+    return nu, S, _nis(nu, _inverse(S))
 
 
 def correct(x, P, nu, H, R, I):
     """The update with a given innovation ν (an EKF's z − h(x̂), or a wrapped angle).
 
-    ``x`` is the prior state; an error-state filter passes 0 and gets δx = K ν. Returns x, P,
-    K, S and the NIS.
+    ``x`` is the prior state; an error-state filter passes None (its error state is 0 before
+    the update) and gets δx = K ν. Returns x (or δx), P, K, S and the NIS.
     """
     P, K, S, S_inv = update_covariance(P, H, R, I)
-    return x + _rows_times(nu, K.mT), P, K, S, (_rows_times(nu, S_inv) * nu).sum(axis=-1)
+    dx = _rows_times(nu, K.mT)
+    return dx if x is None else x + dx, P, K, S, _nis(nu, S_inv)
 
 
 def update(x, P, z, H, R, I):
