@@ -46,6 +46,7 @@ import os
 import numpy as np
 import pandas as pd
 
+from . import quaternion
 from .errors import LogFormatError
 from .inputs import STDIN, open_input
 from .sampling import JUMP_FACTOR, describe_sampling
@@ -275,7 +276,7 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
             "SENSmag": _mapped(raw["SENSmag"], axes["mag"]) * 1e-6,  # µT → T
             "ABBposition": raw["ABBposition"] * 1e-3,  # mm → m
             # conjugate: the file's quaternion takes base-frame vectors into the tool frame
-            "ABBquaternion": raw["ABBquaternion"] * np.array([[1.0], [-1.0], [-1.0], [-1.0]]),
+            "ABBquaternion": quaternion.conjugate(raw["ABBquaternion"].T).T,
         }
     values = {"t_s": raw["MATLABtime"][0]}
     for name, rows in si.items():
