@@ -34,6 +34,9 @@ Accelerometer update: at low acceleration the sensor reads the specific force of
     q ← q ⊗ Exp(δθ),   b ← b + δb,   β ← β + δβ,   M ← M + δM,
     P ← (I − K H) P (I − K H)ᵀ + K R_a Kᵀ                           (Joseph form)
 
+(the covariance steps are :mod:`imulib.kalman.core`'s, as under every filter of imulib; the
+quaternion algebra is :mod:`imulib.quaternion`'s)
+
 R_a = σ_a² I is inflated by the squared departure of |f_m| from g (the body's own acceleration
 is a measurement error for this model). Optionally a gate skips the update of a sample whose
 f_m points more than a set angle away from h (x-io Fusion's "acceleration rejection"): a robust
@@ -277,12 +280,8 @@ def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
     if gate_cos is not None and f @ h < gate_cos * math.sqrt((f @ f) * (h @ h)):
         return q, b, beta, M, P, math.nan
     var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
-    dx, P, _, _, nis = core.correct(None, P, f - h, H, var * _EYE3, _identity(P.shape[0]))
+    dx, P, _, _, nis = core.correct(None, P, f - h, H, var * _EYE3, _EYE_ERROR_STATE[P.shape[0]])
     return (*_inject(q, b, beta, M, dx), P, float(nis))
-
-
-def _identity(n: int) -> np.ndarray:
-    return _EYE_ERROR_STATE[n]
 
 
 def _inject(q, b, beta, M, dx):
@@ -316,7 +315,7 @@ def heading_update(q, b, beta, M, P, mag, alpha0, heading_var):
     H = np.zeros((1, P.shape[0]))
     H[0, :3] = H_theta
     R = np.array([[heading_var]])
-    dx, P, _, _, nis = core.correct(None, P, np.array([nu]), H, R, _identity(P.shape[0]))
+    dx, P, _, _, nis = core.correct(None, P, np.array([nu]), H, R, _EYE_ERROR_STATE[P.shape[0]])
     return (*_inject(q, b, beta, M, dx), P, float(nis))
 
 
