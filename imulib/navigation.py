@@ -18,7 +18,7 @@ Zero-velocity updates (Foxlin 2005; Skog et al. 2010): when the sensor itself sa
 machine vibrates), velocity and acceleration are measured as 0, which also measures ℓ.
 Position is never measured, so its σ keeps growing between stops.
 
-The loop is written out here (one step at a time) rather than calling
+The loop steps :mod:`imulib.kalman.core`'s predict and update itself rather than calling
 :func:`imulib.kalman.run`: the zero-velocity pseudo-measurements come and go mid-record.
 
 References
@@ -37,7 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude import AttitudeResult, quat_to_matrix
+from . import quaternion
+from .attitude import AttitudeResult
+from .kalman import core
+from .models import constant_acceleration, discretize
 from .sensors import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -45,6 +48,7 @@ __all__ = [
     "nav_acceleration", "detect_still", "leaked_gravity_std", "simulate_leaked_gravity",
     "wiener_position", "wiener_steps", "smooth_position", "track", "truth_latency",
     "truth_in_nav_frame", "truth_ok", "evaluate", "nis_verdict", "track_command",
+    "ACCEL_COLUMNS", "GYRO_COLUMNS", "MAG_COLUMNS", "TRUTH_Q_COLUMNS", "TRUTH_P_COLUMNS",
 ]  # fmt: skip
 
 
@@ -56,7 +60,7 @@ def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVIT
     """
     f = np.asarray(accel_mps2, float) - att.accel_bias
     f = np.linalg.solve(np.eye(3) + att.accel_scale, f[..., None])[..., 0]
-    return np.einsum("nij,nj->ni", quat_to_matrix(att.q), f) - [0.0, 0.0, g]
+    return np.einsum("nij,nj->ni", quaternion.matrix(att.q), f) - [0.0, 0.0, g]
 
 
 def detect_still(
@@ -254,26 +258,27 @@ def wiener_position(
         Ps, x_prior, P_prior = np.empty((n, m, 4, 4)), np.empty((n, m, 4)), np.empty((n, m, 4, 4))
         x_prior[0], P_prior[0], Fs = x, P, np.tile(np.eye(4), (n, 1, 1, 1))
     applied, rejected = still.copy(), np.zeros(n, bool)
-    F = np.eye(4)
-    measure_a, measure_v, measure_acc = np.array([0, 0, 1.0, 1.0]), np.eye(4)[1], np.eye(4)[2]
-    r_a = np.full(m, accel_noise**2)
+    F, Q, I = np.eye(4), np.zeros((m, 4, 4)), np.eye(4)
+    # z = a + ℓ + v; the zero-velocity update's pseudo-measurements v = 0 and a = 0
+    H_a, R_a = np.array([[0.0, 0.0, 1.0, 1.0]]), np.array([[accel_noise**2]])
+    H_v, R_v = np.eye(4)[1:2], np.array([[zupt_std**2]])
+    H_acc, R_acc = np.eye(4)[2:3], np.array([[still_accel_std**2]])
+    zero = np.zeros((m, 1))
     for k in range(n):
         if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
             F[:3, :3], F[3, 3] = F3[k - 1], phi[k - 1]
-            x = x @ F.T
-            P = F @ P @ F.T
-            P[:, :3, :3] += Q3[k - 1]
-            P[:, 3, 3] += _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            Q[:, :3, :3], Q[:, 3, 3] = Q3[k - 1], _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            x, P = core.predict(x, P, F, Q)
             if keep_prior:
                 x_prior[k], P_prior[k], Fs[k, 0] = x, P, F
-        x, P, nis[k] = _scalar_update(x, P, measure_a, a[k], r_a)
+        x, P, _, _, _, nis[k] = core.update(x, P, a[k][:, None], H_a, R_a, I)
         if still[k] and zupt_gate is not None and t[k] >= t[0] + rest_s:
-            velocity_nis = float(np.sum(x[:, 1] ** 2 / (P[:, 1, 1] + zupt_std**2)))
-            rejected[k] = velocity_nis > zupt_gate
+            # the velocity innovation's NIS, summed over the axes, against the χ² gate
+            rejected[k] = core.innovation(x, P, zero, H_v, R_v)[2].sum() > zupt_gate
             applied[k] = not rejected[k]
         if applied[k]:
-            x, P, _ = _scalar_update(x, P, measure_v, 0.0, zupt_std**2)
-            x, P, _ = _scalar_update(x, P, measure_acc, 0.0, still_accel_std**2)
+            x, P = core.update(x, P, zero, H_v, R_v, I)[:2]
+            x, P = core.update(x, P, zero, H_acc, R_acc, I)[:2]
         xs[k] = x
         stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
         if keep_prior:
@@ -343,37 +348,17 @@ def simulate_leaked_gravity(t_s, leak_std, *, leak_tau_s: float = 200.0, runs: i
 def wiener_steps(dt, jerk_psd: float):
     """F and Q of the per-axis constant-acceleration model for each interval in ``dt``.
 
-    The closed forms of :func:`imulib.models.constant_acceleration` (``q_form="continuous"``,
-    thesis eqs. 4.29 and 4.31), vectorised over the steps of an irregular record; the tests
-    check them against that function step by step.
+    :func:`imulib.models.discretize` of the one-axis :func:`imulib.models.constant_acceleration`
+    model (``q_form="continuous"``, thesis eqs. 4.29 and 4.31), for the steps of an irregular
+    record.
 
     Returns
     -------
     F, Q : (len(dt), 3, 3) ndarray
     """
-    d = np.asarray(dt, float)[:, None, None]
-    one, zero = np.ones_like(d), np.zeros_like(d)
-    F = np.block([[one, d, d**2 / 2], [zero, one, d], [zero, zero, one]])
-    Q = jerk_psd * np.block(
-        [[d**5 / 20, d**4 / 8, d**3 / 6], [d**4 / 8, d**3 / 3, d**2 / 2], [d**3 / 6, d**2 / 2, d]]
-    )
-    return F, Q
-
-
-def _scalar_update(x, P, h, z, r):
-    """Kalman update of each axis with one scalar measurement z = h·x + v, v ~ N(0, r).
-
-    ``x`` (axes, n), ``P`` (axes, n, n), ``z`` and ``r`` scalars or (axes,); Joseph form.
-    Returns x, P and each axis's NIS.
-    """
-    r = np.broadcast_to(np.asarray(r, float), x.shape[:1])
-    ph = P @ h
-    s = ph @ h + r
-    K = ph / s[:, None]
-    nu = z - x @ h
-    IKH = np.eye(h.size) - K[:, :, None] * h
-    P = IKH @ P @ np.swapaxes(IKH, 1, 2) + r[:, None, None] * K[:, :, None] * K[:, None, :]
-    return x + K * nu[:, None], P, nu * nu / s
+    model = constant_acceleration(1.0, jerk_psd, 1.0, axes=1)  # dt and r are not used here
+    F, Q, index = discretize(model, dt)
+    return F[index], Q[index]
 
 
 #: Columns of :func:`track`'s output (the ``imulib track --csv`` contract).
@@ -388,11 +373,14 @@ TRACK_EXTRA_COLUMNS = (
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
     "mag_used",
 )  # fmt: skip
-_ACCEL = ["ax_mps2", "ay_mps2", "az_mps2"]
-_GYRO = ["gx_rads", "gy_rads", "gz_rads"]
-_MAG = ["mx_T", "my_T", "mz_T"]
-_TRUTH_Q = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
-_TRUTH_P = ["truth_x_m", "truth_y_m", "truth_z_m"]
+#: The log columns :func:`track` reads (as :func:`imulib.read_log` names them): specific
+#: force, angular rate, magnetic field (sensor axes), and the robot's truth orientation
+#: (scalar first) and position. Lists, so that ``df[GYRO_COLUMNS]`` selects the columns.
+ACCEL_COLUMNS = ["ax_mps2", "ay_mps2", "az_mps2"]
+GYRO_COLUMNS = ["gx_rads", "gy_rads", "gz_rads"]
+MAG_COLUMNS = ["mx_T", "my_T", "mz_T"]
+TRUTH_Q_COLUMNS = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
+TRUTH_P_COLUMNS = ["truth_x_m", "truth_y_m", "truth_z_m"]
 
 
 #: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
@@ -449,20 +437,20 @@ def track(
 
     from .attitude import attitude_ekf
 
-    missing = [c for c in ["t_s", *_ACCEL, *_GYRO] if c not in df.columns]
+    missing = [c for c in ["t_s", *ACCEL_COLUMNS, *GYRO_COLUMNS] if c not in df.columns]
     if missing:
         raise ValueError(f"the log has no column(s) {missing}: track needs t_s, accel and gyro")
     if zupt not in ("auto", "off", True, False):
         raise ValueError(f"zupt must be 'auto' or 'off', got {zupt!r}")
     t = df["t_s"].to_numpy(float)
-    f, w = df[_ACCEL].to_numpy(float), df[_GYRO].to_numpy(float)
+    f, w = df[ACCEL_COLUMNS].to_numpy(float), df[GYRO_COLUMNS].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
-        if any(c not in df.columns for c in _MAG):
-            raise ValueError(f"--mag needs the magnetometer columns {_MAG}")
-        m, info["mag"] = _calibrated_field(df[_MAG].to_numpy(float), f, calibration)
+        if any(c not in df.columns for c in MAG_COLUMNS):
+            raise ValueError(f"--mag needs the magnetometer columns {MAG_COLUMNS}")
+        m, info["mag"] = _calibrated_field(df[MAG_COLUMNS].to_numpy(float), f, calibration)
         options |= {"mag_reference": info["mag"]["reference"]}
     if calibration is not None:
         w, f, _ = calibration.apply(w, f)
@@ -483,7 +471,7 @@ def track(
     )  # fmt: skip
     if smooth:
         pos = smooth_position(pos)
-    R = quat_to_matrix(att.q)
+    R = quaternion.matrix(att.q)
     heading = np.unwrap(np.arctan2(R[:, 1, 0], R[:, 0, 0]))
     n = t.size
     flags = [
@@ -550,12 +538,12 @@ def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float
     from scipy.spatial.transform import Rotation, Slerp
 
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    rot = Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]])
+    rot = Rotation.from_quat(df[TRUTH_Q_COLUMNS].to_numpy(float)[ok][:, [1, 2, 3, 0]])
     slerp = Slerp(t[ok], rot)
     h = 0.05
     grid = np.arange(t[ok][0] + h + max_lag_s, t[ok][-1] - h - max_lag_s, step_s)
     w_truth = (slerp(grid - h).inv() * slerp(grid + h)).magnitude() / (2 * h)
-    w_gyro = np.interp(grid, t, np.linalg.norm(df[_GYRO].to_numpy(float), axis=1))
+    w_gyro = np.interp(grid, t, np.linalg.norm(df[GYRO_COLUMNS].to_numpy(float), axis=1))
     w_gyro = np.convolve(w_gyro, np.ones(20) / 20, "same")
     lags = np.arange(-int(max_lag_s / step_s), int(max_lag_s / step_s) + 1)
     corr = [np.corrcoef(np.roll(w_truth, lag), w_gyro)[0, 1] for lag in lags]
@@ -584,19 +572,17 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
     """
     from scipy.spatial.transform import Rotation, Slerp
 
-    from .attitude import quat_exp, quat_multiply
-
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    q = df[_TRUTH_Q].to_numpy(float)
-    p = df[_TRUTH_P].to_numpy(float)
+    q = df[TRUTH_Q_COLUMNS].to_numpy(float)
+    p = df[TRUTH_P_COLUMNS].to_numpy(float)
     if latency_s:
         tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
         slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
         q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]
         p = np.column_stack([np.interp(t - latency_s, t, p[:, i]) for i in range(3)])
-    R0 = quat_to_matrix(q[0])
+    R0 = quaternion.matrix(q[0])
     yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
-    q_nav = quat_multiply(quat_exp([0.0, 0.0, -yaw0]), q)
+    q_nav = quaternion.multiply(quaternion.exp([0.0, 0.0, -yaw0]), q)
     c, s = np.cos(yaw0), np.sin(yaw0)
     Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     return q_nav, (p - p[0]) @ Rz_inv.T
@@ -707,7 +693,7 @@ def track_command(df, *, plot=False, title="", calibration=None, **options):
     }
     summary |= info
     summary["attitude_nis"] = nis_verdict(att.nis, 3)
-    has_truth = all(c in df.columns for c in (*_TRUTH_Q, *_TRUTH_P))
+    has_truth = all(c in df.columns for c in (*TRUTH_Q_COLUMNS, *TRUTH_P_COLUMNS))
     if has_truth:
         from .scoring import best_shift
 
