@@ -68,7 +68,7 @@ data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
 
 figures: $(STAMP) data
-	IMULIB_FIGURE_REWRITE="$${REWRITE:-$$IMULIB_FIGURE_REWRITE}" $(PY) -m imulib.tooling.notebooks run "--jobs=$$JOBS" $(NOTEBOOKS)
+	$(PY) -m imulib.tooling.notebooks run "--jobs=$$JOBS" "--rewrite=$$REWRITE" $(NOTEBOOKS)
 	@$(PY) -m imulib.tooling.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
 
 manifest: $(STAMP)

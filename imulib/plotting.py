@@ -18,21 +18,12 @@ pytest-mpl), and :func:`save_figure` keeps the file already there when the new r
 equals it within :data:`RMS_TOLERANCE`: on a clean checkout ``make figures`` then leaves the
 committed bytes in place on any CPU, and still rewrites a figure that really changed.
 
-Environment variables (set by the runner and the tests, not needed by a reader):
-
-``IMULIB_FIGURES_DIR``
-    where figures go when a chapter's ``figures_dir`` is ``None`` (default: ``figures/``).
-``IMULIB_FIGURE_LOG``
-    a file to which :func:`save_figure` appends one JSON line per figure saved: its name,
-    what happened (``new``, ``identical``, ``kept``, ``written``) and the RMS difference.
-``IMULIB_FIGURE_REWRITE``
-    set (``make figures REWRITE=1``): write every figure that differs at all, within the
-    tolerance too — after an intended change smaller than the tolerance (``make manifest``
-    then records it).
-``IMULIB_FIGURE_NUDGE``
-    a relative size, e.g. ``1e-6``: before saving, every plotted y value is multiplied by
-    ``1 + nudge·u`` with ``u`` a seeded uniform draw in [−1, 1]. The tests use it to make the
-    figures differ from the committed run below a pixel, as another CPU does, on any machine.
+How a figure is saved is a :class:`FigureSettings` (where figures go by default, a log of
+the saves, a nudge, rewrite), never an environment variable. A reader needs none of it; the
+runner (:mod:`imulib.tooling.notebooks`) and the tests choose one with :func:`configure` or
+:func:`use_settings` in their own process, and hand it to the kernel that runs a chapter
+explicitly (``imulib.tooling.notebooks.kernel_arguments``: the kernel starts by calling
+:func:`configure`). :func:`save_figure` also takes one as ``settings=``.
 """
 
 from __future__ import annotations
@@ -41,8 +32,10 @@ import csv
 import hashlib
 import io
 import json
-import os
+import math
 import textwrap
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -64,6 +57,10 @@ __all__ = [
     "thesis_title",
     "thesis_figure",
     "finish",
+    "FigureSettings",
+    "figure_settings",
+    "configure",
+    "use_settings",
 ]
 
 #: Largest RMS pixel difference (0–255 grey levels, over every pixel and RGB channel) at which
@@ -179,14 +176,118 @@ def _nudge(fig, relative: float, name: str) -> None:
                     v[:, 1] = v[:, 1] * (1 + relative * rng.uniform(-1, 1, len(v)))
 
 
-def _log(event: dict) -> None:
-    log = os.environ.get("IMULIB_FIGURE_LOG")
-    if log:
+@dataclass(frozen=True)
+class FigureSettings:
+    """How :func:`save_figure` saves a figure (the defaults are what a reader needs).
+
+    Attributes
+    ----------
+    figures_dir : pathlib.Path or None
+        Where a figure goes when the chapter's ``figures_dir`` is ``None``; ``None``: the
+        compendium's ``figures/``.
+    log : pathlib.Path or None
+        A file to which every save appends one JSON line: the file's name, its folder, what
+        happened (``new``, ``identical``, ``kept``, ``written``) and the RMS difference.
+    nudge : float
+        A relative size, e.g. ``1e-6``: before saving, every plotted y value is multiplied by
+        ``1 + nudge·u``, ``u`` a seeded uniform draw in [−1, 1]. The tests use it to make the
+        figures differ from the committed run below a pixel, as another CPU does, on any
+        machine. 0: no nudge.
+    rewrite : bool
+        Write every figure that differs at all, within the tolerance too (``make figures
+        REWRITE=1``, after an intended change smaller than :data:`RMS_TOLERANCE`; ``make
+        manifest`` then records it).
+
+    Examples
+    --------
+    >>> s = FigureSettings(nudge=1e-12)
+    >>> FigureSettings.from_json(s.to_json()) == s
+    True
+    """
+
+    figures_dir: Path | None = None
+    log: Path | None = None
+    nudge: float = 0.0
+    rewrite: bool = False
+
+    def __post_init__(self):
+        for name in ("figures_dir", "log"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, Path(value))
+        nudge = float(self.nudge)
+        if not (math.isfinite(nudge) and nudge >= 0):
+            raise ValueError(f"nudge must be a finite number >= 0, got {self.nudge!r}")
+        object.__setattr__(self, "nudge", nudge)
+        object.__setattr__(self, "rewrite", bool(self.rewrite))
+
+    def to_json(self) -> str:
+        """The settings as one line of JSON (what crosses to a chapter's kernel)."""
+        fields = asdict(self)
+        for name in ("figures_dir", "log"):
+            fields[name] = None if fields[name] is None else str(fields[name])
+        return json.dumps(fields, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> FigureSettings:
+        """The settings :meth:`to_json` wrote."""
+        return cls(**json.loads(text))
+
+
+_settings = FigureSettings()
+
+
+def figure_settings() -> FigureSettings:
+    """The settings :func:`save_figure` uses in this process when given none."""
+    return _settings
+
+
+def configure(settings: FigureSettings | None = None, /, **changes) -> FigureSettings:
+    """Make ``settings`` (default: the current ones), with ``changes``, this process's
+    settings; returns the previous ones.
+
+    >>> previous = configure(nudge=1e-12)
+    >>> figure_settings().nudge
+    1e-12
+    >>> _ = configure(previous)
+    """
+    global _settings
+    previous = _settings
+    _settings = replace(previous if settings is None else settings, **changes)
+    return previous
+
+
+@contextmanager
+def use_settings(settings: FigureSettings | None = None, /, **changes):
+    """:func:`configure` for the ``with`` block only; yields the settings in force.
+
+    >>> with use_settings(rewrite=True) as s:
+    ...     s.rewrite, figure_settings().rewrite
+    (True, True)
+    >>> figure_settings().rewrite
+    False
+    """
+    previous = configure(settings, **changes)
+    try:
+        yield _settings
+    finally:
+        configure(previous)
+
+
+def _log(log: Path | None, event: dict) -> None:
+    if log is not None:
         with open(log, "a", encoding="utf-8") as fh:
             fh.write(json.dumps(event) + "\n")
 
 
-def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = None) -> Path:
+def save_figure(
+    fig,
+    name: str,
+    figures_dir=None,
+    *,
+    provenance: str | None = None,
+    settings: FigureSettings | None = None,
+) -> Path:
     """Save ``fig`` as ``<figures_dir>/<name>.png`` with reproducible bytes.
 
     If the file exists and the new rendering equals it within :data:`RMS_TOLERANCE`, the
@@ -199,25 +300,27 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
     name : str
         File stem, by thesis figure number: ``"fig-5.13"``; extra figures ``"ch01-…"``.
     figures_dir : path-like, optional
-        Output folder (created if needed). Default (``None``): the environment variable
-        ``IMULIB_FIGURES_DIR`` if set, else ``figures/`` of the compendium.
+        Output folder (created if needed). Default (``None``): the settings'
+        ``figures_dir`` if set, else ``figures/`` of the compendium.
     provenance : str, optional
         A key of :data:`PROVENANCE`, written into the figure corner.
+    settings : FigureSettings, optional
+        How to save; default: this process's (:func:`figure_settings`).
 
     Returns
     -------
     pathlib.Path
         The figure's file.
     """
+    settings = _settings if settings is None else settings
     if figures_dir is None:
-        figures_dir = os.environ.get("IMULIB_FIGURES_DIR") or _FIGURES_DIR
+        figures_dir = settings.figures_dir or _FIGURES_DIR
     out = Path(figures_dir)
     out.mkdir(parents=True, exist_ok=True)
     if provenance is not None:
         label_provenance(fig, provenance)
-    nudge = float(os.environ.get("IMULIB_FIGURE_NUDGE") or 0)
-    if nudge:
-        _nudge(fig, nudge, name)
+    if settings.nudge:
+        _nudge(fig, settings.nudge, name)
     target = out / f"{name}.png"
     buffer = io.BytesIO()
     # No Software/creation-time chunks: the bytes depend only on the pixels.
@@ -227,11 +330,12 @@ def save_figure(fig, name: str, figures_dir=None, *, provenance: str | None = No
     if target.is_file():
         old = target.read_bytes()
         rms = 0.0 if old == png else image_rms(old, png)
-        keep = rms <= RMS_TOLERANCE and not os.environ.get("IMULIB_FIGURE_REWRITE")
+        keep = rms <= RMS_TOLERANCE and not settings.rewrite
         status = "identical" if old == png else "kept" if keep else "written"
     if status in ("new", "written"):
         write_atomic(target, png)  # an interrupted run leaves the old file or the new
-    _log({"file": target.name, "dir": str(out.resolve()), "status": status, "rms": rms})
+    _log(settings.log, {"file": target.name, "dir": str(out.resolve()), "status": status,
+                        "rms": rms})  # fmt: skip
     return target
 
 

@@ -9,7 +9,10 @@ executes each chapter once; while it does, the chapters save their figures into
 committed file), log every save to ``build/test/figures.jsonl``, and nudge every plotted value
 by a relative 1e-12 (some 4,500 ulps: the size of the rounding differences that another CPU's
 SIMD kernels leave in a long computation), so that the floats differ from the committed run
-on any machine.
+on any machine. These are the :data:`NBVAL_SETTINGS`; nbval starts its kernels itself, so they
+reach them in a kernel spec of the session's own (``build/test/jupyter/kernels/``, first on
+Jupyter's data path), the project's kernel started with those settings
+(:func:`imulib.tooling.notebooks.install_settings_kernel`), and nbval is told to use it.
 ``tests/test_figure_regression.py`` then checks that single execution's figures.
 """
 
@@ -20,7 +23,8 @@ from pathlib import Path
 
 import matplotlib
 
-from imulib.tooling.notebooks import prefer_own_kernel
+from imulib.plotting import FigureSettings
+from imulib.tooling.notebooks import install_settings_kernel, prefer_own_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Where the chapters executed by nbval in this session put their figures and their log.
@@ -29,6 +33,12 @@ TEST_RUN_DIR = ROOT / "build" / "test"
 #: 1e-12 changes the bytes of 7 of the 66 figures (RMS ≤ 0.07 grey levels); 1e-9 already
 #: re-simplifies the flat dotted gain curve of Fig. 5.28 (RMS 6.4), far beyond any CPU's bits.
 FIGURE_NUDGE = 1e-12
+#: How the chapters nbval executes save their figures (see above).
+NBVAL_SETTINGS = FigureSettings(
+    figures_dir=TEST_RUN_DIR / "figures", log=TEST_RUN_DIR / "figures.jsonl", nudge=FIGURE_NUDGE
+)
+#: The kernel spec nbval runs the chapters with: the project's, started with NBVAL_SETTINGS.
+NBVAL_KERNEL = "imulib-figure-test"
 
 # Headless plots in this process only: the kernels nbval starts must keep their inline backend
 # (an exported MPLBACKEND would reach them, and change both their outputs and their figures).
@@ -47,13 +57,15 @@ def seed_with_committed_figures(figures_dir: Path) -> None:
 def pytest_configure(config):
     if not getattr(config.option, "nbval", False):
         return
-    figures = TEST_RUN_DIR / "figures"
     shutil.rmtree(TEST_RUN_DIR, ignore_errors=True)
-    seed_with_committed_figures(figures)
-    # Inherited by the kernels nbval starts.
-    os.environ["IMULIB_FIGURES_DIR"] = str(figures)
-    os.environ["IMULIB_FIGURE_LOG"] = str(TEST_RUN_DIR / "figures.jsonl")
-    os.environ["IMULIB_FIGURE_NUDGE"] = repr(FIGURE_NUDGE)
+    seed_with_committed_figures(NBVAL_SETTINGS.figures_dir)
+    jupyter_dir = TEST_RUN_DIR / "jupyter"
+    install_settings_kernel(NBVAL_SETTINGS, jupyter_dir, NBVAL_KERNEL)
+    paths = [p for p in os.environ.get("JUPYTER_PATH", "").split(os.pathsep) if p]
+    os.environ["JUPYTER_PATH"] = os.pathsep.join([str(jupyter_dir), *paths])
+    if config.option.nbval_current_env:
+        raise RuntimeError("--nbval-current-env: the chapters would not get the figure settings")
+    config.option.nbval_kernel_name = NBVAL_KERNEL  # (make test names the project's, imulib)
 
 
 def figure_saves(log: Path, figures_dir: Path) -> list[dict]:

@@ -7,7 +7,7 @@
 from pathlib import Path
 
 import pytest
-from conftest import FIGURE_NUDGE, TEST_RUN_DIR, figure_saves, seed_with_committed_figures
+from conftest import FIGURE_NUDGE, NBVAL_SETTINGS, figure_saves, seed_with_committed_figures
 
 from imulib import plotting
 from imulib.tooling import figures, notebooks
@@ -34,16 +34,13 @@ def regenerated(request, tmp_path_factory):
     """
     if _chapters_run_by_nbval(request.session) >= {nb.name for nb in CHAPTERS}:
         assert request.session.testsfailed == 0, "a chapter failed under nbval: see above"
-        return TEST_RUN_DIR / "figures", TEST_RUN_DIR / "figures.jsonl"
+        return NBVAL_SETTINGS.figures_dir, NBVAL_SETTINGS.log
     run_dir = tmp_path_factory.mktemp("figure-run")
     out, log = run_dir / "figures", run_dir / "figures.jsonl"
     seed_with_committed_figures(out)
-    env = {"IMULIB_FIGURE_LOG": str(log), "IMULIB_FIGURE_NUDGE": repr(FIGURE_NUDGE)}
-    with pytest.MonkeyPatch.context() as mp:
-        for key, value in env.items():
-            mp.setenv(key, value)
-        for nb in CHAPTERS:
-            notebooks.run(nb, parameters={"figures_dir": str(out)}, output=run_dir / nb.name)
+    settings = plotting.FigureSettings(figures_dir=out, log=log, nudge=FIGURE_NUDGE)
+    for nb in CHAPTERS:
+        notebooks.run(nb, output=run_dir / nb.name, settings=settings)
     return out, log
 
 

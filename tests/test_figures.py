@@ -1,7 +1,6 @@
 """The figure map, and how figures are saved, compared and kept (the check of the chapters' own
 execution is tests/test_figure_regression.py)."""
 
-import os
 import re
 import shutil
 import subprocess
@@ -121,19 +120,17 @@ def _line_figure(offset_px: float = 0.0, colour: str = "C0"):
     ("change", "kwargs"),
     [("a line moved by one pixel", {"offset_px": 1.0}), ("a changed colour", {"colour": "C1"})],
 )
-def test_save_figure_rewrites_a_figure_that_really_changed(tmp_path, monkeypatch, change, kwargs):
+def test_save_figure_rewrites_a_figure_that_really_changed(tmp_path, change, kwargs):
     log = tmp_path / "log.jsonl"
-    monkeypatch.setenv("IMULIB_FIGURE_LOG", str(log))
-    monkeypatch.delenv("IMULIB_FIGURE_NUDGE", raising=False)
-    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    settings = plotting.FigureSettings(log=log)
+    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path, settings=settings)
     committed = first.read_bytes()
-    plotting.save_figure(_line_figure(), "fig-x", tmp_path)  # a rerun: the same bytes
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path, settings=settings)  # the same bytes
     # A single smooth line needs a larger nudge than a chapter figure to move any pixel.
-    monkeypatch.setenv("IMULIB_FIGURE_NUDGE", "1e-5")  # below a pixel: kept
-    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    with plotting.use_settings(settings, nudge=1e-5):  # below a pixel: kept
+        plotting.save_figure(_line_figure(), "fig-x", tmp_path)
     assert first.read_bytes() == committed
-    monkeypatch.delenv("IMULIB_FIGURE_NUDGE")
-    plotting.save_figure(_line_figure(**kwargs), "fig-x", tmp_path)
+    plotting.save_figure(_line_figure(**kwargs), "fig-x", tmp_path, settings=settings)
     assert first.read_bytes() != committed, change
     statuses = [(e["status"], e["rms"]) for e in figure_saves(log, tmp_path)]
     assert [s for s, _ in statuses] == ["new", "identical", "kept", "written"]
@@ -179,22 +176,11 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
     nb = nbformat.v4.new_notebook(cells=cells)
     nb.metadata["kernelspec"] = {"name": "imulib", "display_name": "Python (imulib)"}
     nbformat.write(nb, nb_path)
-    env = {**os.environ, "IMULIB_FIGURES_DIR": str(tmp_path / "figures")}
-    env.pop("IMULIB_FIGURE_LOG", None)
-    env.pop("IMULIB_FIGURE_NUDGE", None)
 
-    def start(where, *extra, **more_env):
-        cmd = [
-            sys.executable,
-            "-m",
-            "imulib.tooling.notebooks",
-            "run",
-            str(where / nb_path.name),
-            *extra,
-        ]
-        return subprocess.Popen(cmd, env={**env, "IMULIB_FIGURES_DIR": str(where / "figures"),
-                                          **more_env},
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    def start(where, *extra):
+        cmd = [sys.executable, "-m", "imulib.tooling.notebooks", "run",
+               f"--figures-dir={where / 'figures'}", str(where / nb_path.name), *extra]  # fmt: skip
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 cwd=where)  # fmt: skip
 
     def finish(proc):
@@ -213,7 +199,7 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
         shutil.copy(nb_path, copies[name])
         shutil.copytree(tmp_path / "figures", copies[name] / "figures")
     runs = {
-        "nudged": start(copies["nudged"], IMULIB_FIGURE_NUDGE="1e-5"),
+        "nudged": start(copies["nudged"], "--nudge=1e-5"),
         "changed": start(copies["changed"], "-p", "colour", "C3"),
     }
     (nudged, nudged_err), (changed, _) = finish(runs["nudged"]), finish(runs["changed"])
@@ -229,19 +215,17 @@ def test_runner_keeps_committed_bytes_and_reports_real_changes(tmp_path):
     assert state("changed")[0] != committed[0] and state("changed")[1] != committed[1]
 
 
-def test_rewrite_writes_a_change_within_the_tolerance(tmp_path, monkeypatch):
+def test_rewrite_writes_a_change_within_the_tolerance(tmp_path):
     # After an intended change smaller than the tolerance, `make figures REWRITE=1` must let it
     # reach the file (otherwise the committed figure would silently stay the old rendering).
-    monkeypatch.setenv("IMULIB_FIGURE_LOG", str(tmp_path / "log.jsonl"))
-    monkeypatch.delenv("IMULIB_FIGURE_REWRITE", raising=False)
-    monkeypatch.delenv("IMULIB_FIGURE_NUDGE", raising=False)
-    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    settings = plotting.FigureSettings(log=tmp_path / "log.jsonl")
+    first = plotting.save_figure(_line_figure(), "fig-x", tmp_path, settings=settings)
     committed = first.read_bytes()
-    monkeypatch.setenv("IMULIB_FIGURE_NUDGE", "1e-5")
-    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    settings = plotting.FigureSettings(log=settings.log, nudge=1e-5)
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path, settings=settings)
     assert first.read_bytes() == committed  # kept
-    monkeypatch.setenv("IMULIB_FIGURE_REWRITE", "1")
-    plotting.save_figure(_line_figure(), "fig-x", tmp_path)
+    rewrite = plotting.FigureSettings(log=settings.log, nudge=1e-5, rewrite=True)
+    plotting.save_figure(_line_figure(), "fig-x", tmp_path, settings=rewrite)
     assert first.read_bytes() != committed
     statuses = [e["status"] for e in figure_saves(tmp_path / "log.jsonl", tmp_path)]
     assert statuses == ["new", "kept", "written"]
@@ -294,20 +278,55 @@ def test_two_runs_of_one_chapter_at_once_share_no_scratch_copy_or_figure_log(tmp
 
     nb_path = tmp_path / "01-toy.ipynb"
     nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), nb_path)
-    scratches = []
+    scratches, handed = [], []
 
     def fake_execute(source, scratch, **kwargs):  # what papermill writes, without a kernel
         scratches.append(Path(scratch))
+        handed.append(kwargs["extra_arguments"])  # what the kernel would start with
         shutil.copy(source, scratch)
 
     monkeypatch.setattr(papermill, "execute_notebook", fake_execute)
-    monkeypatch.delenv("IMULIB_FIGURE_LOG", raising=False)
     with notebooks.figure_log() as first_log:
         notebooks.run(nb_path, output=tmp_path / "a.ipynb")
-        monkeypatch.delenv("IMULIB_FIGURE_LOG")
         with notebooks.figure_log() as second_log:
             notebooks.run(nb_path, output=tmp_path / "b.ipynb")
-            assert os.environ["IMULIB_FIGURE_LOG"] == str(second_log) and first_log.exists()
+            assert plotting.figure_settings().log == second_log and first_log.exists()
+        assert plotting.figure_settings().log == first_log
+    assert plotting.figure_settings() == plotting.FigureSettings()
     assert first_log != second_log and not first_log.exists() and not second_log.exists()
+    # Each kernel was handed its own runner's log (as JSON in a Python string literal).
+    for log, arguments in zip((first_log, second_log), handed, strict=True):
+        assert arguments == notebooks.kernel_arguments(plotting.FigureSettings(log=log))
     assert len(set(scratches)) == 2 and scratches[0].parent != scratches[1].parent
     assert all(s.name == nb_path.name and not s.parent.exists() for s in scratches)
+
+
+def test_a_kernel_started_with_the_settings_saves_as_they_say(tmp_path):
+    # The settings cross to a chapter's kernel on its command line (nbval's kernel spec here,
+    # papermill's extra arguments in the runner test above), a folder name with quotes, a
+    # backslash and a newline included: it arrives as data, whole.
+    from jupyter_client.kernelspec import KernelSpecManager
+    from jupyter_client.manager import KernelManager
+
+    from imulib.tooling import notebooks
+
+    odd = tmp_path / 'it\'s "odd" \\ folder\nwith a newline'
+    settings = plotting.FigureSettings(figures_dir=odd, log=odd / "log.jsonl", nudge=1e-12)
+    folder = notebooks.install_settings_kernel(settings, tmp_path / "jupyter", "imulib-t")
+    specs = KernelSpecManager(kernel_dirs=[str(folder.parent)])
+    km = KernelManager(kernel_name="imulib-t", kernel_spec_manager=specs)
+    km.start_kernel()
+    kc = km.client()
+    kc.start_channels()
+    try:
+        kc.wait_for_ready(timeout=60)
+        outputs = []
+        code = "from imulib import plotting; print(plotting.figure_settings().to_json())"
+        reply = kc.execute_interactive(code, output_hook=outputs.append, timeout=60)
+        assert reply["content"]["status"] == "ok"
+        printed = "".join(o["content"].get("text", "") for o in outputs)
+        assert plotting.FigureSettings.from_json(printed) == settings
+        assert reply["content"]["execution_count"] == 1  # the set-up line left no count
+    finally:
+        kc.stop_channels()
+        km.shutdown_kernel(now=True)

@@ -12,8 +12,13 @@ On another CPU the figures can differ from the committed ones in the last bits (
 and :func:`run` does the same for the images embedded in the notebook: an image that
 equals the committed one within :data:`imulib.plotting.RMS_TOLERANCE` keeps its committed
 bytes. After the run, the command line lists every figure that really changed, with its RMS.
-With ``IMULIB_FIGURE_REWRITE`` set (``make figures REWRITE=1``) nothing is kept: an intended
-change smaller than the tolerance then reaches the files too.
+With ``--rewrite`` (``make figures REWRITE=1``) nothing is kept: an intended change smaller
+than the tolerance then reaches the files too.
+
+How figures are saved (:class:`imulib.plotting.FigureSettings`: the default folder, a log of the
+saves, the nudge, rewrite) is handed to each chapter's kernel explicitly: the kernel is started
+with ``--IPKernelApp.exec_lines`` calling :func:`imulib.plotting.configure` with the runner's
+settings as JSON (:func:`kernel_arguments`), so no environment variable steers the kernels.
 
 The kernels talk to the runner over IPC sockets, not TCP (so ipykernel has no reason to warn
 about unencrypted TCP), and what a kernel process prints outside the notebook (shutdown
@@ -24,6 +29,7 @@ Command line::
 
     python -m imulib.tooling.notebooks run notebooks/01-sensor.ipynb [...]
     python -m imulib.tooling.notebooks run notebooks/05-allan.ipynb --output-dir out/ -p seed 7
+    python -m imulib.tooling.notebooks run --figures-dir=build/f --nudge=1e-12 notebooks/01-*.ipynb
 """
 
 from __future__ import annotations
@@ -37,20 +43,25 @@ import shutil
 import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
+from functools import cache
 from pathlib import Path
 
-import nbformat
-from jupyter_client.manager import AsyncKernelManager
-
-from ..plotting import RMS_TOLERANCE, image_rms
+from .. import plotting
+from ..plotting import RMS_TOLERANCE, FigureSettings, image_rms
 from . import ROOT
+
+# nbformat, jupyter_client and papermill (dev-only: the [dev] extra) are imported where they are
+# used, so that importing this module (the layout tests, `imulib.tooling.chapter`'s checks of
+# its values) needs the library's dependencies only.
 
 __all__ = [
     "KERNEL_NAME",
     "NotebookFailed",
     "figure_log",
     "figure_report",
+    "install_settings_kernel",
     "keep_committed_images",
+    "kernel_arguments",
     "prefer_own_kernel",
     "run",
     "strip_run_metadata",
@@ -114,30 +125,73 @@ def _merge_streams(outputs):
     return merged
 
 
-class _QuietKernelManager(AsyncKernelManager):
-    """A kernel on IPC sockets in a private folder, its process output written to a log."""
+@cache
+def _quiet_kernel_manager():
+    """The kernel manager class of :func:`run` (made on first use: jupyter_client is dev-only)."""
+    from jupyter_client.manager import AsyncKernelManager
 
-    output_log: Path | None = None  # set on the class by :func:`run`, one per chapter
+    class QuietKernelManager(AsyncKernelManager):
+        """A kernel on IPC sockets in a private folder, its process output written to a log."""
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self._socket_dir = tempfile.mkdtemp(prefix="imulib-kernel-")  # short: sockets ≤ 107 B
-        self.transport = "ipc"
-        self.ip = os.path.join(self._socket_dir, "k")
+        output_log: Path | None = None  # set on the class by :func:`run`, one per chapter
 
-    async def _async_launch_kernel(self, kernel_cmd, **kw):
-        log = open(self.output_log or os.devnull, "ab")  # noqa: SIM115 (the kernel owns it)
-        kw.setdefault("stdout", log)
-        kw.setdefault("stderr", log)
-        try:
-            await super()._async_launch_kernel(kernel_cmd, **kw)
-        finally:
-            log.close()  # the child has its own copy of the descriptor
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self._socket_dir = tempfile.mkdtemp(prefix="imulib-kernel-")  # short: sockets ≤ 107 B
+            self.transport = "ipc"
+            self.ip = os.path.join(self._socket_dir, "k")
 
-    async def _async_cleanup_resources(self, restart: bool = False) -> None:
-        await super()._async_cleanup_resources(restart=restart)
-        if not restart:
-            shutil.rmtree(self._socket_dir, ignore_errors=True)
+        async def _async_launch_kernel(self, kernel_cmd, **kw):
+            log = open(self.output_log or os.devnull, "ab")  # noqa: SIM115 (the kernel owns it)
+            kw.setdefault("stdout", log)
+            kw.setdefault("stderr", log)
+            try:
+                await super()._async_launch_kernel(kernel_cmd, **kw)
+            finally:
+                log.close()  # the child has its own copy of the descriptor
+
+        async def _async_cleanup_resources(self, restart: bool = False) -> None:
+            await super()._async_cleanup_resources(restart=restart)
+            if not restart:
+                shutil.rmtree(self._socket_dir, ignore_errors=True)
+
+    return QuietKernelManager
+
+
+def kernel_arguments(settings: FigureSettings) -> list[str]:
+    """The kernel's command-line arguments that make it start with ``settings``.
+
+    One ``--IPKernelApp.exec_lines`` line calls :func:`imulib.plotting.configure` with the
+    settings as JSON, quoted as a Python string literal (``repr``): a folder name with quotes,
+    spaces or newlines is data, never code. No shell sees the arguments (Jupyter starts the
+    kernel with an argument list). The line runs before the first cell and again after a
+    restart, and leaves no execution count and no output.
+    """
+    code = (
+        "import imulib.plotting as _p; "
+        f"_p.configure(_p.FigureSettings.from_json({settings.to_json()!r})); del _p"
+    )
+    return [f"--IPKernelApp.exec_lines={code}"]
+
+
+def install_settings_kernel(
+    settings: FigureSettings, jupyter_dir, name: str, base: str = KERNEL_NAME
+) -> Path:
+    """Write a kernel spec ``name`` into ``jupyter_dir/kernels/``: the kernel ``base`` started
+    with ``settings`` (:func:`kernel_arguments` added to its command line); returns its folder.
+
+    For a runner that starts kernels itself, as nbval does: with ``jupyter_dir`` first on
+    Jupyter's data path (``JUPYTER_PATH``), kernel ``name`` saves figures as ``settings`` say.
+    """
+    from jupyter_client.kernelspec import KernelSpecManager
+
+    spec = KernelSpecManager().get_kernel_spec(base).to_dict()
+    spec["argv"] = [*spec["argv"], *kernel_arguments(settings)]
+    spec["display_name"] = f"{spec['display_name']} (figure settings of its own)"
+    folder = Path(jupyter_dir) / "kernels" / name
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "kernel.json").write_text(json.dumps(spec, indent=1) + "\n", encoding="utf-8")
+    return folder
 
 
 def keep_committed_images(executed, committed, tolerance: float = RMS_TOLERANCE) -> int:
@@ -174,6 +228,7 @@ def run(
     parameters: dict | None = None,
     output=None,
     kernel_name: str = KERNEL_NAME,
+    settings: FigureSettings | None = None,
 ) -> Path:
     """Execute one chapter with papermill and write the stripped result.
 
@@ -187,6 +242,10 @@ def run(
         Where the executed notebook goes; default: over ``notebook`` itself.
     kernel_name : str
         Jupyter kernel to run it with.
+    settings : FigureSettings, optional
+        How the chapter's figures are saved, handed to its kernel (:func:`kernel_arguments`);
+        default: this process's (:func:`imulib.plotting.figure_settings`). With ``rewrite``,
+        the embedded images are not kept either.
 
     Raises
     ------
@@ -194,9 +253,11 @@ def run(
         If a cell raises; the message names the notebook, the cell index (0-based, as
         papermill counts) and the error.
     """
+    import nbformat
     import papermill
     from papermill.exceptions import PapermillExecutionError
 
+    settings = plotting.figure_settings() if settings is None else settings
     prefer_own_kernel()
     notebook = Path(notebook).resolve()
     output = notebook if output is None else Path(output).resolve()
@@ -206,14 +267,16 @@ def run(
     run_dir = Path(tempfile.mkdtemp(prefix=f"{notebook.stem}.", dir=BUILD_DIR))
     scratch = run_dir / notebook.name
     kernel_log = scratch.with_suffix(".kernel.log")
-    _QuietKernelManager.output_log = kernel_log
+    manager = _quiet_kernel_manager()
+    manager.output_log = kernel_log
     try:
         papermill.execute_notebook(
             str(notebook),
             str(scratch),
             parameters=parameters or {},
             kernel_name=kernel_name,
-            kernel_manager_class=_QuietKernelManager,
+            kernel_manager_class=manager,
+            extra_arguments=kernel_arguments(settings),
             cwd=str(notebook.parent),
             progress_bar=False,
             log_output=False,
@@ -227,7 +290,7 @@ def run(
     except Exception as e:  # the kernel died or did not start: its own output says why
         raise NotebookFailed(f"{notebook.name}: {type(e).__name__}: {e}{_tail(kernel_log)}") from e
     nb = strip_run_metadata(nbformat.read(scratch, as_version=4))
-    if output.is_file() and not os.environ.get("IMULIB_FIGURE_REWRITE"):
+    if output.is_file() and not settings.rewrite:
         keep_committed_images(nb, nbformat.read(output, as_version=4))
     output.parent.mkdir(parents=True, exist_ok=True)
     nbformat.write(nb, output)
@@ -237,23 +300,19 @@ def run(
 
 @contextlib.contextmanager
 def figure_log():
-    """Point ``IMULIB_FIGURE_LOG`` at a fresh log of this process's own (unless the caller
-    set one) and yield its path; the log is removed afterwards.
+    """A fresh figure log of this block's own, made this process's settings' ``log``
+    (:func:`imulib.plotting.use_settings`); yields its path and removes it afterwards.
 
-    Every kernel started inside inherits the variable, so the log collects the saves of all the
-    chapters this process runs, and of nothing another process runs at the same time.
+    :func:`run` hands the settings to every kernel it starts inside, so the log collects the
+    saves of all the chapters run here, and of nothing another runner runs at the same time.
     """
-    if os.environ.get("IMULIB_FIGURE_LOG"):
-        yield Path(os.environ["IMULIB_FIGURE_LOG"])
-        return
     BUILD_DIR.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix="figures.", suffix=".jsonl", dir=BUILD_DIR)
     os.close(fd)
-    os.environ["IMULIB_FIGURE_LOG"] = name
     try:
-        yield Path(name)
+        with plotting.use_settings(log=Path(name)):
+            yield Path(name)
     finally:
-        os.environ.pop("IMULIB_FIGURE_LOG", None)
         Path(name).unlink(missing_ok=True)
 
 
@@ -265,7 +324,7 @@ def _tail(log: Path, lines: int = 20) -> str:
 
 
 def figure_report(log: Path) -> list[str]:
-    """Summarise a figure log (``IMULIB_FIGURE_LOG``): one line per figure that really
+    """Summarise a figure log (:attr:`FigureSettings.log`): one line per figure that really
     changed or is new, and a count of those kept within the tolerance."""
     if not log.is_file():
         return []
@@ -296,9 +355,9 @@ def _parse_value(text: str):
         return text
 
 
-def _run_one(nb: Path, parameters: dict, output_dir: Path | None) -> str:
+def _run_one(nb: Path, parameters: dict, output_dir: Path | None, settings: FigureSettings) -> str:
     out = None if output_dir is None else output_dir / nb.name
-    written = run(nb, parameters=parameters, output=out)
+    written = run(nb, parameters=parameters, output=out, settings=settings)
     return str(written.relative_to(Path.cwd()) if written.is_relative_to(Path.cwd()) else written)
 
 
@@ -316,26 +375,44 @@ def _main(argv=None) -> int:
         help="chapters run at once (they are independent: each reads data/ and writes its own "
         "figures); after a failure no further chapter is started",
     )  # fmt: skip
+    p_run.add_argument(
+        "--figures-dir", type=Path, help="where figures go when a chapter's figures_dir is None"
+    )
+    p_run.add_argument(
+        "--nudge", type=float, default=0.0,
+        help="relative perturbation of every plotted value (the tests': another CPU's last bits)",
+    )  # fmt: skip
+    p_run.add_argument(
+        "--rewrite", default="", metavar="ANY",
+        help="non-empty: write every figure that differs at all (make figures REWRITE=1)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     parameters = {name: _parse_value(value) for name, value in args.parameter}
-    with figure_log() as log:
-        status = _run_all(args, parameters)
+    try:
+        settings = FigureSettings(args.figures_dir, nudge=args.nudge, rewrite=bool(args.rewrite))
+    except ValueError as e:
+        parser.error(str(e))
+    with plotting.use_settings(settings), figure_log() as log:
+        status = _run_all(args, parameters, plotting.figure_settings())
         for line in figure_report(log):
             print(line)
     return status
 
 
-def _run_all(args, parameters) -> int:
+def _run_all(args, parameters, settings: FigureSettings) -> int:
     if args.jobs <= 1:  # one after the other, stopping at the first failure
         for nb in args.notebooks:
             try:
-                print(f"wrote    {_run_one(nb, parameters, args.output_dir)}", flush=True)
+                print(f"wrote    {_run_one(nb, parameters, args.output_dir, settings)}", flush=True)
             except NotebookFailed as e:
                 print(f"FAILED   {e}", file=sys.stderr)
                 return 1
         return 0
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(_run_one, nb, parameters, args.output_dir) for nb in args.notebooks]
+        futures = [
+            pool.submit(_run_one, nb, parameters, args.output_dir, settings)
+            for nb in args.notebooks
+        ]
         failed = False
         for nb, future in zip(args.notebooks, futures, strict=True):  # report in chapter order
             if future.cancelled():
