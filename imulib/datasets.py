@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import io
-import os
 import subprocess
 import sys
 import tempfile
@@ -35,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import checksums, standin
+from . import checksums, layout, standin
 from .checksums import DataError, sha256_of
 from .logs import read_log
 from .sampling import describe_sampling
@@ -54,8 +53,8 @@ __all__ = [
     "verify",
 ]
 
-#: The data folder of the compendium (override with the environment variable IMULIB_DATA_DIR).
-DATA_DIR = Path(os.environ.get("IMULIB_DATA_DIR", Path(__file__).resolve().parents[1] / "data"))
+#: The data folder of the compendium (:data:`imulib.layout.DATA_DIR`; ``IMULIB_DATA_DIR`` moves it).
+DATA_DIR = layout.DATA_DIR
 #: Checksum manifest, one ``<sha256>  <path relative to data/>`` line per file.
 MANIFEST = DATA_DIR / "MANIFEST.sha256"
 

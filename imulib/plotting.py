@@ -28,7 +28,6 @@ explicitly (``imulib.tooling.notebooks.kernel_arguments``: the kernel starts by 
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import io
 import json
@@ -43,6 +42,8 @@ import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
 
+from . import layout
+from .figure_map import read_map
 from .files import write_atomic
 
 __all__ = [
@@ -71,10 +72,6 @@ __all__ = [
 #: below the smallest real change. (pytest-mpl's default, 2, is meant for different FreeType
 #: builds; the pinned Matplotlib wheels bundle one FreeType, so we can be much stricter.)
 RMS_TOLERANCE = 0.25
-
-#: The compendium's figures folder and its figure map (thesis figure → caption, file, status).
-_FIGURES_DIR = Path(__file__).resolve().parents[1] / "figures"
-_FIGURE_MAP = _FIGURES_DIR / "FIGURES.csv"
 
 #: rcParams shared by every chapter. DejaVu Sans ships with Matplotlib, so text renders
 #: the same on every machine; Turkish letters (ş, ğ, ı) are in it.
@@ -314,7 +311,7 @@ def save_figure(
     """
     settings = _settings if settings is None else settings
     if figures_dir is None:
-        figures_dir = settings.figures_dir or _FIGURES_DIR
+        figures_dir = settings.figures_dir or layout.FIGURES_DIR
     out = Path(figures_dir)
     out.mkdir(parents=True, exist_ok=True)
     if provenance is not None:
@@ -346,10 +343,7 @@ def close(fig) -> None:
 
 @lru_cache(maxsize=1)
 def _captions() -> dict[str, str]:
-    # Only the captions of figures/FIGURES.csv; imulib.tooling.figures validates the whole map
-    # (the science does not import the tooling).
-    with open(_FIGURE_MAP, newline="", encoding="utf-8") as fh:
-        return {row["figure"]: row["title"] for row in csv.DictReader(fh)}
+    return {entry.figure: entry.title for entry in read_map()}
 
 
 def thesis_caption(number: str) -> str:

@@ -10,3 +10,57 @@ def test_the_science_never_imports_the_tooling():
     # walk_packages imports the (empty) package itself to list it; its modules must not load
     loaded = modules_loaded_by_importing_imulib(skip_prefix="imulib.tooling")
     assert [k for k in loaded if k.startswith("imulib.tooling.")] == []
+
+
+def test_the_checkout_layout_is_defined_once():
+    # imulib.layout is the one module that finds the checkout from the package's own file; the
+    # others take ROOT, DATA_DIR, FIGURES_DIR … from it.
+    import re
+    from pathlib import Path
+
+    import imulib
+
+    package = Path(imulib.__file__).parent
+    finders = [
+        str(p.relative_to(package))
+        for p in sorted(package.rglob("*.py"))
+        if re.search(r"__file__\)?\.resolve\(\)\.parents", p.read_text(encoding="utf-8"))
+    ]
+    assert finders == []
+    from imulib import datasets, layout, plotting  # noqa: F401 (plotting: its figures folder)
+    from imulib.tooling import ROOT, figures
+
+    assert ROOT == layout.ROOT and figures.FIGURES_DIR == layout.FIGURES_DIR
+    assert layout.ROOT == package.parent  # this checkout
+
+
+def test_an_installed_package_finds_the_checkout_it_is_used_in(tmp_path):
+    from imulib.layout import MARKER, find_root
+
+    site = tmp_path / "site-packages" / "imulib"
+    checkout, elsewhere = tmp_path / "my checkout", tmp_path / "elsewhere"
+    (checkout / MARKER).parent.mkdir(parents=True)
+    (checkout / MARKER).write_text("figure,title,notebook,file,status,counterpart\n")
+    (checkout / "notebooks").mkdir()
+    site.mkdir(parents=True)
+    elsewhere.mkdir()
+    assert find_root(site, checkout / "notebooks") == checkout  # a chapter's working directory
+    assert find_root(site, elsewhere) == elsewhere  # no checkout: the working directory
+    assert find_root(checkout / "imulib", elsewhere) == checkout  # an editable install
+
+
+def test_the_tooling_imports_without_the_notebook_packages():
+    # nbformat, jupyter_client and papermill are dev-only: the runner imports them where it
+    # uses them, so the tooling's modules (bar the book builder, imulib.tooling.publish) load
+    # with the library's own dependencies.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "for name in ('nbformat', 'jupyter_client', 'papermill', 'nbclient'):\n"
+        "    sys.modules[name] = None  # import fails\n"
+        "import imulib.tooling, imulib.tooling.notebooks, imulib.tooling.chapter\n"
+        "import imulib.tooling.figures, imulib.tooling.datacards\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)

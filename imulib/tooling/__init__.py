@@ -10,8 +10,8 @@ simulation, plotting) never imports this subpackage; these modules drive it:
 - :mod:`~imulib.tooling.datacards`: the stand-ins' data cards (``data/standin/*.md``).
 """
 
-from pathlib import Path
+# The compendium's checkout (imulib.layout.ROOT): the folders the tooling reads and writes
+# (notebooks/, figures/, data/, docs/, build/) are there.
+from ..layout import ROOT
 
-#: The compendium's checkout: the folders the tooling reads and writes (notebooks/, figures/,
-#: data/, docs/, build/) are found from here.
-ROOT = Path(__file__).resolve().parents[2]
+__all__ = ["ROOT"]

@@ -27,7 +27,9 @@ import os
 import sys
 from pathlib import Path
 
-from . import ROOT
+from .. import layout
+from ..logs import FORMATS
+from . import notebooks
 
 __all__ = ["chapter_parameters"]
 
@@ -51,10 +53,8 @@ def chapter_parameters(nb: str, log: str, fmt: str, options: str, out: str):
     ChapterUsageError
         Naming every variable that is wrong, with its value quoted.
     """
-    from ..logs import FORMATS
-
     problems = []
-    chapters = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+    chapters = sorted(layout.NOTEBOOKS_DIR.glob("[0-9][0-9]-*.ipynb"))
     numbers = [c.name[:2] for c in chapters]
     notebook = chapters[numbers.index(nb)] if nb in numbers else None
     if notebook is None:
@@ -102,8 +102,6 @@ def _main(argv=None) -> int:
             print(f"make chapter: {line}", file=sys.stderr)
         print(f"usage: {USAGE}", file=sys.stderr)
         return 2
-    from . import notebooks
-
     with notebooks.figure_log() as log:
         try:
             written = notebooks.run(notebook, parameters=parameters, output=output)

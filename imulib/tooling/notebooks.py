@@ -46,9 +46,8 @@ from concurrent.futures import ProcessPoolExecutor
 from functools import cache
 from pathlib import Path
 
-from .. import plotting
+from .. import layout, plotting
 from ..plotting import RMS_TOLERANCE, FigureSettings, image_rms
-from . import ROOT
 
 # nbformat, jupyter_client and papermill (dev-only: the [dev] extra) are imported where they are
 # used, so that importing this module (the layout tests, `imulib.tooling.chapter`'s checks of
@@ -69,7 +68,7 @@ __all__ = [
 
 #: The Jupyter kernel the chapters name in their metadata (``make lab`` registers it).
 KERNEL_NAME = "imulib"
-BUILD_DIR = ROOT / "build" / "executed"
+BUILD_DIR = layout.BUILD_DIR / "executed"
 
 
 class NotebookFailed(RuntimeError):

@@ -54,6 +54,7 @@ from urllib.parse import quote, urlencode
 
 import nbformat
 
+from .. import layout
 from . import ROOT
 from .figures import FIGURES_DIR, STATUSES, read_map
 
@@ -70,9 +71,9 @@ __all__ = [
     "strip_answers",
 ]
 
-NOTEBOOKS_DIR = ROOT / "notebooks"
+NOTEBOOKS_DIR = layout.NOTEBOOKS_DIR
 DOCS_DIR = ROOT / "docs"
-DATA_DIR = ROOT / "data"
+DATA_DIR = layout.DATA_DIR
 README = ROOT / "README.md"
 #: Cells carrying this tag hold exercise answers; handouts and the student site drop them.
 ANSWER_TAG = "answers"
