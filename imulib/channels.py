@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .sensors import sensor
+from .columns import ROLE as _ROLE  # which sensor a decoded column belongs to: ax_mps2 → accel
+from .sensors import INT16_MAX, INT16_MIN, sensor
 
 __all__ = ["channel_problems", "FLAT_RUN_S", "FLAT_RUN_MIN", "FLAT_MIN_LEVELS"]
 
@@ -30,9 +31,7 @@ FLAT_RUN_MIN = 10
 #: Fewest distinct values a CSV column must take before a flat top is looked for.
 FLAT_MIN_LEVELS = 8
 
-_INT16 = (-32768, 32767)
-# Which sensor role a decoded column belongs to: the first letter of ax_mps2, gz_rads, my_T.
-_ROLE = {"a": "accel", "g": "gyro", "m": "mag"}
+_INT16 = (INT16_MIN, INT16_MAX)
 
 
 def _runs(mask: np.ndarray) -> tuple[int, int]:

@@ -36,6 +36,7 @@ import pandas as pd
 
 from . import checksums, layout, standin
 from .checksums import DataError, sha256_of
+from .columns import si_column
 from .logs import read_log
 from .sampling import describe_sampling
 
@@ -353,7 +354,7 @@ def _read_skdivemove(file: Path) -> pd.DataFrame:
     (µT, six columns likewise) on a regular ``timestamp`` index at ``sampling_rate`` Hz. We
     take the "output" columns, as scikit-diveMove's own examples do.
     """
-    import h5py
+    import h5py  # lazy: HDF5 for this one record only (a heavy import)
 
     with h5py.File(file, "r") as f:
         acc = f["acceleration"]
@@ -370,12 +371,12 @@ def _read_skdivemove(file: Path) -> pd.DataFrame:
         index = f["timestamp"][:]
         data = {"t_s": index / rate}
         for axis, column in zip("xyz", range(3), strict=True):
-            data[f"a{axis}_mps2"] = acc[:, column]
+            data[si_column("a", axis)] = acc[:, column]
         gyro, mag = f["angular_velocity"][:], f["magnetic_density"][:]
         for axis, column in zip("xyz", out_cols, strict=True):
-            data[f"g{axis}_rads"] = gyro[:, column]
+            data[si_column("g", axis)] = gyro[:, column]
         for axis, column in zip("xyz", out_cols, strict=True):
-            data[f"m{axis}_T"] = mag[:, column] * 1e-6  # µT → T
+            data[si_column("m", axis)] = mag[:, column] * 1e-6  # µT → T
     df = pd.DataFrame(data)
     if df.isna().to_numpy().any():
         raise DataError(f"{file}: missing values in the record")

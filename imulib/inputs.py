@@ -13,13 +13,16 @@ between cannot block. :func:`line_chunks` splits text into lines of at most
 from __future__ import annotations
 
 import codecs
+import csv
 import io
 import os
 import re
 import stat
 import sys
+import warnings
 
 import numpy as np
+import pandas as pd
 
 from .errors import LogFormatError, quote
 
@@ -189,10 +192,6 @@ def read_table(path):
     ValueError
         No columns (an empty file); a FIFO or device (:func:`open_input`).
     """
-    import warnings
-
-    import pandas as pd
-
     fh, size = open_input(path)
     with fh:
         source = io.BytesIO(fh.read()) if size is None else fh  # stdin: read once, re-readable
@@ -229,8 +228,6 @@ def _too_many_fields(path, line, saw, expected):
 
 
 def _find_long_row(path, source, expected):
-    import csv
-
     source.seek(0)
     reader = csv.reader(io.TextIOWrapper(source, encoding="utf-8", newline=""))
     for row in reader:

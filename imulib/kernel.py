@@ -38,7 +38,7 @@ class Kernel(IPythonKernel):
 
 def install(*, user: bool = False, prefix: str | None = None) -> Path:
     """Register the kernel spec :data:`NAME` to launch this module; returns its folder."""
-    from ipykernel.kernelspec import install as install_ipython
+    from ipykernel.kernelspec import install as install_ipython  # lazy: the install command's
 
     where = Path(install_ipython(user=user, prefix=prefix, kernel_name=NAME,
                                  display_name=DISPLAY_NAME))  # fmt: skip
@@ -62,7 +62,7 @@ def _main(argv=None) -> int:
         path = install(user=args.user, prefix=sys.prefix if args.sys_prefix else None)
         print(f"installed kernel {NAME!r} in {path}")
         return 0
-    from ipykernel.kernelapp import IPKernelApp
+    from ipykernel.kernelapp import IPKernelApp  # lazy: the kernel's own start only
 
     IPKernelApp.launch_instance(argv=argv, kernel_class=Kernel)
     return 0

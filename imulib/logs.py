@@ -41,7 +41,8 @@ from .errors import LogFormatError, quote
 from .inputs import binary_kind, line_chunks, open_input
 from .sampling import GAP_FACTOR, JUMP_FACTOR, describe_sampling
 from .sensors import INT16_MAX, INT16_MIN, sensor
-from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2, TESLA_PER_GAUSS
+from .sensors import UNIT_TO_SI as _TO_SI
+from .units import RAD_PER_DEG
 
 __all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS", "MICROS_WRAP_US"]
 
@@ -75,14 +76,6 @@ _COLUMN_RE = re.compile(r"^(?P<q>[agm])(?P<axis>[xyz])_(?P<unit>counts|mps2|g|ra
 # Divisors from the file's time unit to seconds (division keeps ms values exactly rounded).
 _TIME_UNITS = {"t_ms": 1e3, "t_us": 1e6, "t_s": 1.0}
 _SI_NAME = {"a": "mps2", "g": "rads", "m": "T"}
-_TO_SI = {
-    "mps2": 1.0,
-    "g": STANDARD_GRAVITY_MPS2,
-    "rads": 1.0,
-    "dps": RAD_PER_DEG,
-    "T": 1.0,
-    "gauss": TESLA_PER_GAUSS,
-}
 _ROLE = {"a": "accel", "g": "gyro", "m": "mag"}
 
 _DEFAULT_SENSORS = {

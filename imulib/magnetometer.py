@@ -146,15 +146,15 @@ def dip_angle(mag, up) -> np.ndarray:
 
 
 def reference_field(mag_calibrated, accel_mps2, *, still_tol: float = 0.02,
-                    g: float = STANDARD_GRAVITY_MPS2):  # fmt: skip
+                    g_mps2: float = STANDARD_GRAVITY_MPS2):  # fmt: skip
     """Calibrated field norm and dip angle (rad) for the disturbance gate: their medians.
 
     The dip uses the accelerometer as "up" on the samples whose |f| is within ``still_tol``·g
-    of g (where f is mostly gravity). Medians: a disturbed stretch does not move them.
+    of g = ``g_mps2`` (where f is mostly gravity). Medians: a disturbed stretch does not move them.
     """
     m = np.asarray(mag_calibrated, float)
     f = np.asarray(accel_mps2, float)
-    quiet = np.abs(np.linalg.norm(f, axis=1) - g) <= still_tol * g
+    quiet = np.abs(np.linalg.norm(f, axis=1) - g_mps2) <= still_tol * g_mps2
     if quiet.sum() < 10:
         raise ValueError("fewer than 10 samples with |f| near g: no dip reference")
     return float(np.median(np.linalg.norm(m, axis=1))), float(

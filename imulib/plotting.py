@@ -41,6 +41,7 @@ from pathlib import Path
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
+from PIL import Image  # (Pillow: Matplotlib's own dependency)
 
 from . import layout
 from .figure_map import read_map
@@ -123,8 +124,6 @@ def label_provenance(fig, provenance: str) -> None:
 
 
 def _load_rgb(png) -> np.ndarray:
-    from PIL import Image  # Matplotlib's own dependency
-
     source = io.BytesIO(png) if isinstance(png, bytes) else png
     with Image.open(source) as im:
         return np.asarray(im.convert("RGB"), dtype=np.int16)

@@ -31,8 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import polar
+from scipy.spatial.transform import Rotation
 
-from .navigation import _GYRO, truth_in_nav_frame, truth_ok
+from .attitude import quat_to_matrix, skew
+from .columns import ACCEL, GYRO
+from .navigation import truth_in_nav_frame, truth_ok
+from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "GyroCalibration", "MountingChange", "gyro_against_reference", "mounting_change",
@@ -95,24 +99,18 @@ class MountingChange:
     @property
     def matrix(self) -> np.ndarray:
         """D, (3, 3)."""
-        from scipy.spatial.transform import Rotation
-
         return Rotation.from_rotvec(self.rotation_vector).as_matrix()
 
 
 def rotation_angles_deg(R) -> np.ndarray:
     """Small-angle rotation vector of a rotation matrix, degrees (x, y, z)."""
-    from scipy.spatial.transform import Rotation
-
     return np.degrees(Rotation.from_matrix(R).as_rotvec())
 
 
 def _gyro_windows(df, latency_s, window_s, min_rate):
     """Rows [∫ω dt, −T] and targets Δθ_ref of the non-overlapping rotating windows of a record."""
-    from scipy.spatial.transform import Rotation
-
     t = df["t_s"].to_numpy(float)
-    w = df[_GYRO].to_numpy(float)
+    w = df[list(GYRO)].to_numpy(float)
     q_nav, _ = truth_in_nav_frame(df, latency_s)
     R = Rotation.from_quat(q_nav[:, [1, 2, 3, 0]])
     ok = truth_ok(df)
@@ -206,10 +204,6 @@ def mounting_change(
     -------
     MountingChange
     """
-    from scipy.spatial.transform import Rotation
-
-    from .attitude import skew
-
     X, Y = _gyro_windows(df, latency_s, window_s, min_rate)
     if len(X) < 10:
         raise ValueError(f"only {len(X)} rotating windows: too little rotation to compare")
@@ -245,12 +239,9 @@ def specific_force_windows(df, latency_s: float = 0.0, *, window_s: float = 0.2)
     rate : (n,) ndarray
         Mean gyro norm of each window, rad/s (to select quasi-static windows).
     """
-    from .attitude import quat_to_matrix
-    from .sensors import STANDARD_GRAVITY_MPS2
-
     t = df["t_s"].to_numpy(float)
-    f = df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(float)
-    w = np.linalg.norm(df[_GYRO].to_numpy(float), axis=1)
+    f = df[list(ACCEL)].to_numpy(float)
+    w = np.linalg.norm(df[list(GYRO)].to_numpy(float), axis=1)
     q_nav, p_nav = truth_in_nav_frame(df, latency_s)
     ok = truth_ok(df)
     edges = np.searchsorted(t, np.arange(t[0], t[-1], window_s))

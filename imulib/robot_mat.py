@@ -46,6 +46,7 @@ import os
 import numpy as np
 import pandas as pd
 
+from . import columns
 from .errors import LogFormatError
 from .inputs import STDIN, open_input
 from .sampling import JUMP_FACTOR, describe_sampling
@@ -90,11 +91,11 @@ AXES["MPU6500RM3100"] = AXES["MPU6050RM3100"]
 _VARIABLES = ("MATLABtime", "SENSacc", "SENSgyro", "SENSmag", "ABBposition", "ABBquaternion")
 _OPTIONAL = ("ABBtime",)
 _COLUMNS = {
-    "SENSacc": ("ax_mps2", "ay_mps2", "az_mps2"),
-    "SENSgyro": ("gx_rads", "gy_rads", "gz_rads"),
-    "SENSmag": ("mx_T", "my_T", "mz_T"),
-    "ABBposition": ("truth_x_m", "truth_y_m", "truth_z_m"),
-    "ABBquaternion": ("truth_qw", "truth_qx", "truth_qy", "truth_qz"),
+    "SENSacc": columns.ACCEL,
+    "SENSgyro": columns.GYRO,
+    "SENSmag": columns.MAG,
+    "ABBposition": columns.TRUTH_POSITION,
+    "ABBquaternion": columns.TRUTH_QUATERNION,
 }
 
 
@@ -129,7 +130,7 @@ def _quaternion_norms(q, norm, usable):
 
 def _load(path) -> dict:
     """The variables of a MATLAB v5 file (scipy) or v7.3 file (HDF5, h5py), by name."""
-    from scipy.io import loadmat
+    from scipy.io import loadmat  # lazy, as h5py below: only a .mat file needs them
     from scipy.io.matlab import MatReadError
 
     fh, size = open_input(path)  # a regular file, never a FIFO or device

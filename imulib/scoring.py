@@ -18,6 +18,9 @@ from statistics import NormalDist
 
 import numpy as np
 
+from .attitude import quat_to_matrix, tilt_angle
+from .columns import TRUTH_QUATERNION
+
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
     "leave_one_group_out", "honesty", "attitude_error_deg",
@@ -30,8 +33,6 @@ SHIFT_GRID_S = np.round(np.arange(-200, 201, 5) * 1e-3, 3)
 def up_error_deg(q_est, q_true) -> np.ndarray:
     """Angle between the estimated and the true "up" (navigation z in the estimate's axes), deg:
     :func:`imulib.attitude.tilt_angle` in degrees."""
-    from .attitude import tilt_angle
-
     return np.degrees(tilt_angle(q_est, q_true))
 
 
@@ -43,8 +44,6 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
     is the circular mean of the relative rotations' headings, and the error is the angle of
     Rz(ψ)ᵀ R_true R_estᵀ. Returns the per-sample angles (deg) and ψ (rad).
     """
-    from .attitude import quat_to_matrix
-
     rel = quat_to_matrix(q_true) @ np.swapaxes(quat_to_matrix(q_est), -1, -2)
     yaw = np.arctan2(rel[:, 1, 0] - rel[:, 0, 1], rel[:, 0, 0] + rel[:, 1, 1])
     psi = float(np.arctan2(np.mean(np.sin(yaw)), np.mean(np.cos(yaw))))
@@ -60,14 +59,17 @@ def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.
 
     ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.navigation.truth_ok`.
     """
+    # Lazy: SciPy only for this score (and chi2_mean_bounds's small k), and navigation
+    # imports this module (so navigation cannot be imported at the top).
     from scipy.spatial.transform import Rotation, Slerp
 
-    from .navigation import _TRUTH_Q, truth_ok
+    from .navigation import truth_ok
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)
     use = ok if samples is None else ok & np.asarray(samples, bool)
-    slerp = Slerp(t[ok], Rotation.from_quat(df[_TRUTH_Q].to_numpy(float)[ok][:, [1, 2, 3, 0]]))
+    q_true = df[list(TRUTH_QUATERNION)].to_numpy(float)
+    slerp = Slerp(t[ok], Rotation.from_quat(q_true[ok][:, [1, 2, 3, 0]]))
     q_est = np.asarray(q_est, float)[use]
     out = np.empty(len(shifts_s))
     for i, s in enumerate(shifts_s):

@@ -28,6 +28,7 @@ __all__ = [
     "RAD_PER_DEG",
     "INT16_MIN",
     "INT16_MAX",
+    "UNIT_TO_SI",
     "SensorSpec",
     "SENSORS",
     "sensor",
@@ -40,7 +41,16 @@ __all__ = [
 INT16_MIN = -32768
 INT16_MAX = 32767
 
-_NATIVE_TO_SI = {"g": STANDARD_GRAVITY_MPS2, "dps": RAD_PER_DEG, "gauss": TESLA_PER_GAUSS}
+#: Factor from a unit, as a column name spells it (``ax_g``, ``gx_dps``, ``mx_gauss``; the
+#: datasheets' native units and the SI ones), to SI.
+UNIT_TO_SI = {
+    "mps2": 1.0,
+    "g": STANDARD_GRAVITY_MPS2,
+    "rads": 1.0,
+    "dps": RAD_PER_DEG,
+    "T": 1.0,
+    "gauss": TESLA_PER_GAUSS,
+}
 _SI_UNIT = {"g": "m/s^2", "dps": "rad/s", "gauss": "T"}
 
 
@@ -93,7 +103,7 @@ class SensorSpec:
     @property
     def native_to_si(self) -> float:
         """Factor from ``native_unit`` to SI (9.80665 for g, π/180 for °/s, 1e-4 for gauss)."""
-        return _NATIVE_TO_SI[self.native_unit]
+        return UNIT_TO_SI[self.native_unit]
 
     @property
     def full_scales(self) -> tuple:

@@ -48,6 +48,7 @@ from .error_model import (
     simulate_gyro,
 )
 from .files import write_atomic  # (also imulib.tooling.datacards's)
+from .logs import read_log
 from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -344,8 +345,6 @@ class StandIn:
 
     def read(self, data_dir):
         """Read the generated log with :func:`imulib.logs.read_log` (SI DataFrame)."""
-        from .logs import read_log
-
         opts = self.read_options
         return read_log(Path(data_dir) / self.filename, opts.pop("format"), **opts)
 

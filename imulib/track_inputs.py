@@ -23,6 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .columns import MAG
+from .magnetometer import fit_ellipsoid
+from .navigation import truth_latency
+from .reference_calibration import gyro_against_reference
+
 __all__ = [
     "TrackCalibration", "fit_calibration", "read_calibration", "noise_from_allan",
     "CALIBRATION_FORMAT",
@@ -93,16 +98,12 @@ def fit_calibration(df, source: str = "") -> TrackCalibration:
     hard and soft iron :func:`imulib.magnetometer.fit_ellipsoid` where the record has
     magnetometer columns whose directions spread enough (else no ``mag``).
     """
-    from .magnetometer import fit_ellipsoid
-    from .navigation import truth_latency
-    from .reference_calibration import gyro_against_reference
-
     latency = truth_latency(df)
     gyro = gyro_against_reference(df, latency)
     mag = None
-    if all(c in df.columns for c in ("mx_T", "my_T", "mz_T")):
+    if all(c in df.columns for c in MAG):
         try:
-            mag = fit_ellipsoid(df[["mx_T", "my_T", "mz_T"]].to_numpy(float)).to_dict()
+            mag = fit_ellipsoid(df[list(MAG)].to_numpy(float)).to_dict()
         except ValueError:
             mag = None
     return TrackCalibration(

@@ -18,6 +18,8 @@ import io
 import math
 from dataclasses import dataclass
 
+import matplotlib.pyplot as plt
+
 __all__ = ["Slider", "knob_panel", "knobs", "settings_grid"]
 
 #: Resolution of the grid's figures, dots per inch: a 7-inch figure is 770 px wide, shown at
@@ -73,9 +75,7 @@ class Slider:
 
     def widget(self, name: str):
         """The ipywidgets control for this knob."""
-        import math
-
-        import ipywidgets
+        import ipywidgets  # lazy: dev-only (JupyterLab's sliders); imulib loads without it
 
         label = self.description or name
         if self.log:
@@ -95,7 +95,7 @@ def _default(knob):
 
 def knob_panel(function, **sliders):
     """The ipywidgets panel (sliders and output) that re-runs ``function`` live; not displayed."""
-    import ipywidgets
+    import ipywidgets  # lazy: dev-only, as above
 
     controls = {k: (s.widget(k) if isinstance(s, Slider) else list(s)) for k, s in sliders.items()}
     return ipywidgets.interactive(function, **controls)
@@ -103,8 +103,6 @@ def knob_panel(function, **sliders):
 
 def _draw(function, values: dict) -> list[bytes]:
     """PNG bytes of every Matplotlib figure ``function(**values)`` opens (shown or not)."""
-    import matplotlib.pyplot as plt
-
     before, show = set(plt.get_fignums()), plt.show
     plt.show = lambda *args, **kwargs: None  # the grid shows the figures, small
     try:
@@ -185,7 +183,7 @@ def knobs(function, *, interactive: bool = False, grid: bool = True, **sliders):
     The function's return value (static), or None (interactive: the panel is displayed once,
     and not returned, so that a cell ending in ``knobs(...)`` shows one panel, not two).
     """
-    from IPython.display import HTML, display
+    from IPython.display import HTML, display  # lazy: dev-only (the kernel's display)
 
     if interactive:
         display(knob_panel(function, **sliders))

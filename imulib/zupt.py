@@ -47,7 +47,7 @@ def _window_sums(t, window_s, *columns):
 
 def still_statistic(
     t_s, gyro_rads, accel_mps2, *, window_s: float = 0.2, rest_s: float = 0.5,
-    g: float = STANDARD_GRAVITY_MPS2,
+    g_mps2: float = STANDARD_GRAVITY_MPS2,
 ) -> np.ndarray:  # fmt: skip
     """The SHOE statistic T_k of the module docstring, (N,), ≈ 1 at rest.
 
@@ -71,13 +71,13 @@ def still_statistic(
     mean = s1 / count[:, None]
     norm = np.linalg.norm(mean, axis=1)
     # Σ|f_j − g u|² = Σ|f_j|² − 2 g u·Σf_j + W g², u = f̄/|f̄|
-    accel_term = s2 - 2 * g * norm * count + count * g * g
+    accel_term = s2 - 2 * g_mps2 * norm * count + count * g_mps2 * g_mps2
     return (np.clip(accel_term, 0.0, None) / var_a + sg / var_g) / (6 * count)
 
 
 def detect_still(
     t_s, gyro_rads, accel_mps2, *, threshold: float = 3.0, window_s: float = 0.2,
-    min_still_s: float = 0.3, rest_s: float = 0.5, g: float = STANDARD_GRAVITY_MPS2,
+    min_still_s: float = 0.3, rest_s: float = 0.5, g_mps2: float = STANDARD_GRAVITY_MPS2,
 ) -> np.ndarray:  # fmt: skip
     """Samples at which the sensor is still (boolean, (N,)): T_k < ``threshold`` for at least
     ``min_still_s`` in a row (:func:`still_statistic`; the initial rest is always still).
@@ -90,7 +90,9 @@ def detect_still(
         Window length, shortest still run and initial rest, s.
     """
     t = np.asarray(t_s, float)
-    quiet = still_statistic(t_s, gyro_rads, accel_mps2, window_s=window_s, rest_s=rest_s, g=g)
+    quiet = still_statistic(
+        t_s, gyro_rads, accel_mps2, window_s=window_s, rest_s=rest_s, g_mps2=g_mps2
+    )
     quiet = (quiet < threshold) | (t < t[0] + rest_s)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], quiet.astype(np.int8), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
@@ -121,9 +123,9 @@ def truth_speed(df, latency_s: float = 0.0, *, half_window_s: float = 0.05):
     ``latency_s`` (:func:`imulib.navigation.truth_in_nav_frame`); the robot's values are
     interpolated to the sensor's bursty stamps, so sample-to-sample differences would be noise.
     """
-    from scipy.spatial.transform import Rotation, Slerp
+    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for the truth
 
-    from .navigation import truth_in_nav_frame, truth_ok
+    from .navigation import truth_in_nav_frame, truth_ok  # lazy: navigation imports this module
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)

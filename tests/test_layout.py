@@ -64,3 +64,39 @@ def test_the_tooling_imports_without_the_notebook_packages():
         "import imulib.tooling.figures, imulib.tooling.datacards\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+
+
+def test_one_owner_for_units_and_column_names():
+    # sensors owns the unit → SI factors, columns the decoded column names; logs and the
+    # robot reader use them, not copies.
+    from imulib import channels, columns, logs, robot_mat, sensors
+
+    assert logs._TO_SI is sensors.UNIT_TO_SI
+    assert channels._ROLE is columns.ROLE
+    assert sensors.sensor("L3GD20H-gyro").native_to_si == sensors.UNIT_TO_SI["dps"]
+    assert robot_mat._COLUMNS["SENSgyro"] is columns.GYRO
+    assert columns.ACCEL + columns.GYRO + columns.MAG == tuple(
+        f"{q}{a}_{u}" for q, u in (("a", "mps2"), ("g", "rads"), ("m", "T")) for a in "xyz"
+    )
+
+
+def test_gravity_is_spelt_g_mps2():
+    # STYLE: names carry their SI unit. (navigation and attitude are being reworked elsewhere.)
+    import importlib
+    import inspect
+    import pkgutil
+
+    import imulib
+
+    spelt_g = []
+    for info in pkgutil.walk_packages(imulib.__path__, "imulib."):
+        if info.name.startswith(("imulib.tooling", "imulib.cli")) or info.name.endswith(
+            ("__main__", "navigation", "attitude")
+        ):
+            continue
+        module = importlib.import_module(info.name)
+        for name, obj in vars(module).items():
+            if inspect.isfunction(obj) and obj.__module__ == info.name:
+                if "g" in inspect.signature(obj).parameters:
+                    spelt_g.append(f"{info.name}.{name}")
+    assert spelt_g == []

@@ -116,7 +116,7 @@ class AllanDeviation:
 
     def to_frame(self):
         """The curve as a pandas DataFrame, one row per τ."""
-        import pandas as pd
+        import pandas as pd  # lazy: this table only; the Allan analysis runs on arrays
 
         return pd.DataFrame(
             {

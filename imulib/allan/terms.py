@@ -213,7 +213,7 @@ class NoiseTerms:
 
     def to_frame(self):
         """The table of terms as a pandas DataFrame indexed by symbol."""
-        import pandas as pd
+        import pandas as pd  # lazy: this table only; the Allan analysis runs on arrays
 
         rows = [t.__dict__ for t in self.terms]
         return pd.DataFrame(rows).set_index("symbol")

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import base64
 import contextlib
 import json
 import os
@@ -205,8 +206,6 @@ def keep_committed_images(executed, committed, tolerance: float = RMS_TOLERANCE)
     int
         Number of images whose bytes differed and were restored.
     """
-    import base64
-
     restored = 0
     for new_cell, old_cell in zip(executed.cells, committed.cells, strict=False):
         if new_cell.cell_type != "code" or new_cell.source != old_cell.source:

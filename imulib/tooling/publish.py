@@ -42,13 +42,16 @@ import copy
 import datetime
 import hashlib
 import html
+import importlib.util
 import os
 import posixpath
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
+from importlib.metadata import version
 from pathlib import Path
 from urllib.parse import quote, urlencode
 
@@ -712,8 +715,6 @@ def _data_pages(src: Path) -> None:
 
 def mathjax_dir() -> Path:
     """The folder of the installed MathJax copy (package ``mathjax`` of django-static-mathjax)."""
-    import importlib.util
-
     spec = importlib.util.find_spec("mathjax")
     if spec is None or not spec.submodule_search_locations:
         raise FileNotFoundError("MathJax is not installed: pip install django-static-mathjax")
@@ -766,8 +767,6 @@ def _git(*args: str) -> str:
 def build_info() -> dict[str, str]:
     """The version, commit and date every page shows. The date is ``SOURCE_DATE_EPOCH``'s, else
     the commit's, so that a build of one commit is the same on every day."""
-    from importlib.metadata import version
-
     commit = _git("rev-parse", "--short=12", "HEAD") or "unknown"
     if commit != "unknown" and _git("status", "--porcelain", "--untracked-files=no"):
         commit += " + uncommitted changes"
@@ -812,7 +811,7 @@ def build_site(
     pathlib.Path
         The site's ``index.html``.
     """
-    from sphinx.cmd.build import build_main
+    from sphinx.cmd.build import build_main  # lazy: Sphinx is heavy, and for `make html` only
 
     edition = "site-teacher" if teacher else "site"
     out = Path(out) if out is not None else ROOT / "build" / edition
@@ -879,8 +878,6 @@ def build_pdf(
 
     ``out`` defaults to ``build/pdf/book.pdf``.
     """
-    import tempfile
-
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         raise FileNotFoundError("make pdf prints with Chromium: apt-get install chromium")
