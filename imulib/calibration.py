@@ -471,6 +471,42 @@ def _unpack(theta):
     return theta[:3], u
 
 
+def _check_not_planar(y: np.ndarray) -> None:
+    """Refuse readings that lie on one plane: the ellipsoid through them is not determined."""
+    centred = y - y.mean(axis=0)
+    ev = np.linalg.eigvalsh(centred.T @ centred)
+    if ev[0] <= _MIN_PLANARITY * ev[-1]:
+        raise ValueError(
+            "degenerate orientation set: the readings lie (within noise) on one plane, as "
+            "when the sensor is only turned about one axis, so the ellipsoid |T⁻¹(ã − b)| = g "
+            f"is not determined (out-of-plane/in-plane spread {np.sqrt(ev[0] / ev[-1]):.2g}); "
+            "add orientations that tilt every axis"
+        )
+
+
+def _ellipsoid_residual(theta: np.ndarray, y: np.ndarray, g_mps2: float) -> np.ndarray:
+    """The residuals |T⁻¹(ã_k − b)| − g of :func:`multi_position`, (n,)."""
+    b, u = _unpack(theta)
+    return np.linalg.norm(np.linalg.solve(u, (y - b).T).T, axis=1) - g_mps2
+
+
+def _ellipsoid_jacobian(theta: np.ndarray, y: np.ndarray, g_mps2: float) -> np.ndarray:
+    """(n, 9) Jacobian of :func:`_ellipsoid_residual` (``g_mps2`` drops out)."""
+    # r = |u|−g, u = K(ã − b), K = U⁻¹: dr = n̂ᵀ dv, dv = −K dU v − K db.
+    b, u = _unpack(theta)
+    k_inv = np.linalg.inv(u)
+    v = (y - b) @ k_inv.T
+    nrm = np.linalg.norm(v, axis=1, keepdims=True)
+    w = (v / nrm) @ k_inv  # rows: Kᵀ n̂
+    jac = np.empty((y.shape[0], 9))
+    jac[:, :3] = -w
+    for i in range(3):
+        jac[:, 3 + i] = -w[:, i] * v[:, i]
+    for p, (i, j) in enumerate(_UPPER):
+        jac[:, 6 + p] = -w[:, i] * v[:, j]
+    return jac
+
+
 def multi_position(
     measured,
     *,
@@ -529,40 +565,12 @@ def multi_position(
         )
     if not np.isfinite(g_mps2) or g_mps2 <= 0:
         raise ValueError(f"g_mps2 must be a positive finite number, got {g_mps2!r}")
-    centred = y - y.mean(axis=0)
-    ev = np.linalg.eigvalsh(centred.T @ centred)
-    if ev[0] <= _MIN_PLANARITY * ev[-1]:
-        raise ValueError(
-            "degenerate orientation set: the readings lie (within noise) on one plane, as "
-            "when the sensor is only turned about one axis, so the ellipsoid |T⁻¹(ã − b)| = g "
-            f"is not determined (out-of-plane/in-plane spread {np.sqrt(ev[0] / ev[-1]):.2g}); "
-            "add orientations that tilt every axis"
-        )
-
-    def residual(theta):
-        b, u = _unpack(theta)
-        v = np.linalg.solve(u, (y - b).T).T
-        return np.linalg.norm(v, axis=1) - g_mps2
-
-    def jacobian(theta):
-        # r = |u|−g, u = K(ã − b), K = U⁻¹: dr = n̂ᵀ dv, dv = −K dU v − K db.
-        b, u = _unpack(theta)
-        k_inv = np.linalg.inv(u)
-        v = (y - b) @ k_inv.T
-        nrm = np.linalg.norm(v, axis=1, keepdims=True)
-        w = (v / nrm) @ k_inv  # rows: Kᵀ n̂
-        jac = np.empty((n, 9))
-        jac[:, :3] = -w
-        for i in range(3):
-            jac[:, 3 + i] = -w[:, i] * v[:, i]
-        for p, (i, j) in enumerate(_UPPER):
-            jac[:, 6 + p] = -w[:, i] * v[:, j]
-        return jac
-
-    fit = least_squares(residual, np.zeros(9), jac=jacobian, method="trf", x_scale="jac")
+    _check_not_planar(y)
+    fit = least_squares(_ellipsoid_residual, np.zeros(9), jac=_ellipsoid_jacobian,
+                        method="trf", x_scale="jac", args=(y, g_mps2))  # fmt: skip
     if not fit.success:
         raise ValueError(f"the least-squares fit did not converge: {fit.message}")
-    jac = jacobian(fit.x)
+    jac = _ellipsoid_jacobian(fit.x, y, g_mps2)
     jtj = jac.T @ jac
     cond = np.linalg.cond(jtj)
     if not cond < _MAX_COND:

@@ -181,6 +181,120 @@ def _load_v73(path, fh) -> dict:
     return out
 
 
+def _matrices(path, mat) -> dict[str, np.ndarray]:
+    """Each variable of :data:`_VARIABLES` as a float (rows, N) matrix, checked."""
+    raw = {}
+    for name in _VARIABLES:
+        rows = 1 if name == "MATLABtime" else len(_COLUMNS[name])
+        if name not in mat:
+            raise LogFormatError(path, 0, name, "variable missing")
+        a = np.asarray(mat[name])
+        if a.dtype.kind not in "biuf":  # a cell array, struct or text: not a matrix of numbers
+            what = {"O": "a cell array", "V": "a struct", "U": "text", "S": "text"}
+            raise LogFormatError(path, 0, name, f"{what.get(a.dtype.kind, a.dtype)}, expected "
+                                                f"a numeric {rows}xN matrix")  # fmt: skip
+        a = a.astype(np.float64)
+        if a.ndim != 2 or a.shape[0] != rows or a.shape[1] < 2:
+            raise LogFormatError(path, 0, name, f"shape {a.shape}, expected ({rows}, N)")
+        raw[name] = a
+    return raw
+
+
+def _interpolate_truth(raw: dict, mat) -> list[str]:
+    """Interpolate a truth stored at the robot's own samples to the sensor's; their names."""
+    n_samples = raw["MATLABtime"].shape[1]
+    interpolated = []
+    if raw["ABBposition"].shape[1] != n_samples and "ABBtime" in mat:
+        # Three path-4 files store the position at the robot's own ~15 Hz samples (ABBtime,
+        # same clock): interpolate linearly to the sensor times, as the other files are.
+        abb_t = np.asarray(mat["ABBtime"], dtype=np.float64).ravel()
+        if abb_t.size == raw["ABBposition"].shape[1]:
+            t_sens = raw["MATLABtime"][0]
+            raw["ABBposition"] = np.stack([np.interp(t_sens, abb_t, p) for p in raw["ABBposition"]])
+            interpolated.append("ABBposition")
+    return interpolated
+
+
+def _without_placeholder(path, raw: dict) -> tuple[dict, bool]:
+    """The samples without the file's placeholder column, and whether there was one."""
+    n = {a.shape[1] for a in raw.values()}
+    if len(n) != 1:
+        raise LogFormatError(path, 0, "file", f"variables of different lengths {sorted(n)}")
+    # Most files start with a placeholder column (zero time and sensor values; the ABB
+    # columns already hold the start pose); three path-4 files do not.
+    sensor_vars = ("MATLABtime", "SENSacc", "SENSgyro", "SENSmag")
+    placeholder = all(np.all(raw[name][:, 0] == 0) for name in sensor_vars)
+    if placeholder:
+        raw = {name: a[:, 1:] for name, a in raw.items()}
+    return raw, placeholder
+
+
+def _in_si(raw: dict, sensor: str) -> pd.DataFrame:
+    """The matrices in SI units and tool axes, as the output's columns."""
+    axes = AXES[sensor]
+    gyro_to_si = 1.0 if SENSORS[sensor] == "rad/s" else RAD_PER_DEG
+    with np.errstate(over="ignore"):  # an overflow is inf, reported as not finite
+        si = {
+            "SENSacc": _mapped(raw["SENSacc"], axes["acc"]) * STANDARD_GRAVITY_MPS2,
+            "SENSgyro": _mapped(raw["SENSgyro"], axes["gyro"]) * gyro_to_si,
+            "SENSmag": _mapped(raw["SENSmag"], axes["mag"]) * 1e-6,  # µT → T
+            "ABBposition": raw["ABBposition"] * 1e-3,  # mm → m
+            # conjugate: the file's quaternion takes base-frame vectors into the tool frame
+            "ABBquaternion": raw["ABBquaternion"] * np.array([[1.0], [-1.0], [-1.0], [-1.0]]),
+        }
+    values = {"t_s": raw["MATLABtime"][0]}
+    for name, rows in si.items():
+        values.update(zip(_COLUMNS[name], rows, strict=True))
+    return pd.DataFrame(values)
+
+
+def _not_finite(df, finite, line, column0) -> list[tuple[int, str, str]]:
+    """(line, field, reason) of every sample with a NaN or infinite value (its first)."""
+    bad = []
+    for i in np.flatnonzero(~finite.all(axis=1)):
+        field = df.columns[np.flatnonzero(~finite[i])[0]]
+        variable = next(v for v, cols in _COLUMNS.items() if field in cols) if field != "t_s" \
+            else "MATLABtime"  # fmt: skip
+        value = df.at[i, field]
+        if np.isnan(value) and variable.startswith("SENS"):  # the field names the variable
+            reason = "NaN value (a dropped wireless packet)"
+        else:
+            what = "NaN value" if np.isnan(value) else "infinite value (or one overflowing in SI)"
+            reason = f"{what} in {variable}(:, {i + column0 + 1})"
+        bad.append((int(line[i]), field, reason))
+    return bad
+
+
+def _timestamp_problems(t, keep, line, strict: bool) -> list[tuple[int, str, str]]:
+    """(line, "t_s", reason) of every kept sample whose timestamp is not after the last kept
+    one or jumps impossibly far ahead; each is also taken out of ``keep``."""
+    bad = []
+    dt = np.diff(t[keep])
+    forward = dt[dt > 0]
+    jump = JUMP_FACTOR * t.size * (float(np.median(forward)) if forward.size else np.inf)
+    last = -np.inf
+    for i in range(len(t)):
+        if not keep[i]:
+            continue
+        if t[i] <= last:
+            bad.append((int(line[i]), "t_s", f"timestamp {t[i]:g} s not after {last:g} s"))
+            keep[i] = False
+        elif (
+            last > -np.inf
+            and t[i] - last > jump
+            and (strict or (i + 1 < t.size and 0 < t[i + 1] - last <= jump))
+        ):  # lenient: a lone sample out of sequence is dropped; a clock that carries on from
+            # there is kept, and the sampling reports the gap
+            bad.append((int(line[i]), "t_s", (
+                f"timestamp {t[i]:.6g} s jumps ahead by {t[i] - last:.6g} s, more than "
+                f"{JUMP_FACTOR:g} times the {t.size} samples' span: not a gap of this "
+                "clock")))  # fmt: skip
+            keep[i] = False
+        else:
+            last = t[i]
+    return bad
+
+
 def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | None = None):
     """Read one robot-arm recording: SI units, tool axes, truth in the robot base frame.
 
@@ -233,70 +347,14 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
     if path == STDIN:
         raise ValueError("a .mat file is read from a file, not from standard input")
     mat = _load(path)
-    raw = {}
-    for name in _VARIABLES:
-        rows = 1 if name == "MATLABtime" else len(_COLUMNS[name])
-        if name not in mat:
-            raise LogFormatError(path, 0, name, "variable missing")
-        a = np.asarray(mat[name])
-        if a.dtype.kind not in "biuf":  # a cell array, struct or text: not a matrix of numbers
-            what = {"O": "a cell array", "V": "a struct", "U": "text", "S": "text"}
-            raise LogFormatError(path, 0, name, f"{what.get(a.dtype.kind, a.dtype)}, expected "
-                                                f"a numeric {rows}xN matrix")  # fmt: skip
-        a = a.astype(np.float64)
-        if a.ndim != 2 or a.shape[0] != rows or a.shape[1] < 2:
-            raise LogFormatError(path, 0, name, f"shape {a.shape}, expected ({rows}, N)")
-        raw[name] = a
-    n_samples = raw["MATLABtime"].shape[1]
-    interpolated = []
-    if raw["ABBposition"].shape[1] != n_samples and "ABBtime" in mat:
-        # Three path-4 files store the position at the robot's own ~15 Hz samples (ABBtime,
-        # same clock): interpolate linearly to the sensor times, as the other files are.
-        abb_t = np.asarray(mat["ABBtime"], dtype=np.float64).ravel()
-        if abb_t.size == raw["ABBposition"].shape[1]:
-            t_sens = raw["MATLABtime"][0]
-            raw["ABBposition"] = np.stack([np.interp(t_sens, abb_t, p) for p in raw["ABBposition"]])
-            interpolated.append("ABBposition")
-    n = {a.shape[1] for a in raw.values()}
-    if len(n) != 1:
-        raise LogFormatError(path, 0, "file", f"variables of different lengths {sorted(n)}")
-    # Most files start with a placeholder column (zero time and sensor values; the ABB
-    # columns already hold the start pose); three path-4 files do not.
-    sensor_vars = ("MATLABtime", "SENSacc", "SENSgyro", "SENSmag")
-    placeholder = all(np.all(raw[name][:, 0] == 0) for name in sensor_vars)
-    if placeholder:
-        raw = {name: a[:, 1:] for name, a in raw.items()}
-
-    axes = AXES[sensor]
-    gyro_to_si = 1.0 if SENSORS[sensor] == "rad/s" else RAD_PER_DEG
-    with np.errstate(over="ignore"):  # an overflow is inf, reported below as not finite
-        si = {
-            "SENSacc": _mapped(raw["SENSacc"], axes["acc"]) * STANDARD_GRAVITY_MPS2,
-            "SENSgyro": _mapped(raw["SENSgyro"], axes["gyro"]) * gyro_to_si,
-            "SENSmag": _mapped(raw["SENSmag"], axes["mag"]) * 1e-6,  # µT → T
-            "ABBposition": raw["ABBposition"] * 1e-3,  # mm → m
-            # conjugate: the file's quaternion takes base-frame vectors into the tool frame
-            "ABBquaternion": raw["ABBquaternion"] * np.array([[1.0], [-1.0], [-1.0], [-1.0]]),
-        }
-    values = {"t_s": raw["MATLABtime"][0]}
-    for name, rows in si.items():
-        values.update(zip(_COLUMNS[name], rows, strict=True))
-    df = pd.DataFrame(values)
+    raw = _matrices(path, mat)
+    interpolated = _interpolate_truth(raw, mat)
+    raw, placeholder = _without_placeholder(path, raw)
+    df = _in_si(raw, sensor)
     line = np.arange(1, len(df) + 1)
     column0 = 1 if placeholder else 0  # a sample's column in the file, 0-based
-    bad = []
     finite = np.isfinite(df.to_numpy())
-    for i in np.flatnonzero(~finite.all(axis=1)):
-        field = df.columns[np.flatnonzero(~finite[i])[0]]
-        variable = next(v for v, cols in _COLUMNS.items() if field in cols) if field != "t_s" \
-            else "MATLABtime"  # fmt: skip
-        value = df.at[i, field]
-        if np.isnan(value) and variable.startswith("SENS"):  # the field names the variable
-            reason = "NaN value (a dropped wireless packet)"
-        else:
-            what = "NaN value" if np.isnan(value) else "infinite value (or one overflowing in SI)"
-            reason = f"{what} in {variable}(:, {i + column0 + 1})"
-        bad.append((int(line[i]), field, reason))
+    bad = _not_finite(df, finite, line, column0)
     keep = finite.all(axis=1)
     qcols = list(_COLUMNS["ABBquaternion"])
     q = df[qcols].to_numpy()
@@ -312,30 +370,7 @@ def read_robot_mat(path, *, sensor: str, strict: bool = True, rate_hz: float | N
     # attrs and in "notes"); the latter take the nearer robot sample's orientation: an error of
     # at most half a robot step, about 35 ms of rotation.
     df[qcols] = q / np.where(keep, norm, 1.0)[:, None]
-    t = df["t_s"].to_numpy()
-    dt = np.diff(t[keep])
-    forward = dt[dt > 0]
-    jump = JUMP_FACTOR * t.size * (float(np.median(forward)) if forward.size else np.inf)
-    last = -np.inf
-    for i in range(len(t)):
-        if not keep[i]:
-            continue
-        if t[i] <= last:
-            bad.append((int(line[i]), "t_s", f"timestamp {t[i]:g} s not after {last:g} s"))
-            keep[i] = False
-        elif (
-            last > -np.inf
-            and t[i] - last > jump
-            and (strict or (i + 1 < t.size and 0 < t[i + 1] - last <= jump))
-        ):  # lenient: a lone sample out of sequence is dropped; a clock that carries on from
-            # there is kept, and the sampling reports the gap
-            bad.append((int(line[i]), "t_s", (
-                f"timestamp {t[i]:.6g} s jumps ahead by {t[i] - last:.6g} s, more than "
-                f"{JUMP_FACTOR:g} times the {t.size} samples' span: not a gap of this "
-                "clock")))  # fmt: skip
-            keep[i] = False
-        else:
-            last = t[i]
+    bad += _timestamp_problems(df["t_s"].to_numpy(), keep, line, strict)
     bad.sort()
     if bad and strict:
         raise LogFormatError(path, *bad[0])

@@ -355,6 +355,24 @@ def noise_terms(result: AllanDeviation, *, fit_terms: str = "QNBKR") -> NoiseTer
     tau, dev = result.tau_s[ok], result.adev[ok]
     lo, hi, alpha = result.lo[ok], result.hi[ok], result.alpha[ok]
     u_log = 0.5 * (np.log(hi) - np.log(lo))
+    fit, fit_u, chi2, dof = _fit_terms(tau, dev, lo, hi, fit_terms)
+    read = _line_readoffs(tau, dev, u_log, alpha, fit)
+    read["B"] = _minimum_readoff(dev, u_log, alpha)
+    terms = [_chosen(sym, read[sym], fit, fit_u, names[sym], units[sym]) for sym in "QNBKR"]
+    n_val = terms[1].value
+    return NoiseTerms(
+        terms=tuple(terms),
+        unit=result.unit,
+        noise_density_two_sided=n_val * density_factor,
+        noise_density_one_sided=math.sqrt(2.0) * n_val * density_factor,
+        density_unit=density_unit,
+        fit_chi2=chi2,
+        fit_dof=dof,
+    )
+
+
+def _line_readoffs(tau, dev, u_log, alpha, fit) -> dict[str, tuple[float, float, int, str]]:
+    """The read-offs of Q, N, K and R (value, uncertainty, points, note) on their regions."""
     slope = np.gradient(np.log(dev), np.log(tau)) if tau.size >= 2 else np.full(tau.shape, np.nan)
 
     def near(target: float) -> np.ndarray:
@@ -368,16 +386,7 @@ def noise_terms(result: AllanDeviation, *, fit_terms: str = "QNBKR") -> NoiseTer
     }
     # The fit says where each term dominates: a point where it gives the other terms more
     # than _CLEAN_REGION of σ² is left out of that term's read-off region.
-    fit, fit_u, chi2, dof = _fit_terms(tau, dev, lo, hi, fit_terms)
-    fitted_var = {k: _term_variance(k, tau, v) for k, v in fit.items()}
-    foreign: dict[str, np.ndarray] = {}
-    if fitted_var:
-        total_var = sum(fitted_var.values())
-        for sym in "QNKR":
-            if sym in fitted_var:
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    share = 1.0 - fitted_var[sym] / total_var
-                foreign[sym] = np.clip(np.nan_to_num(share, nan=1.0), 0.0, 1.0)
+    foreign = _foreign_shares(tau, fit)
     dropped = {}
     for sym, share in foreign.items():
         clean = masks[sym] & (share <= _CLEAN_REGION)
@@ -401,60 +410,65 @@ def noise_terms(result: AllanDeviation, *, fit_terms: str = "QNBKR") -> NoiseTer
             )
             note = "; ".join(filter(None, [note, extra]))
         read[sym] = (value, unc, n_pts, note)
-    if tau.size:
-        i = int(np.argmin(dev))
-        b = float(dev[i]) / FLICKER_FACTOR
-        notes = []
-        if i == tau.size - 1:
-            notes.append("σ still falling at the longest τ: σ_min/0.664 is an upper bound")
-        elif i == 0 and tau.size > 1:
-            notes.append("σ rising from the shortest τ: the minimum is not resolved (upper bound)")
-        if alpha[i] != -1:
-            notes.append(f"noise at the minimum identified as α = {int(alpha[i])}, not flicker")
-        read["B"] = (b, b * float(u_log[i]), 1, "; ".join(notes))
-    else:
-        read["B"] = (math.nan, math.nan, 0, "no usable points")
+    return read
 
-    terms = []
-    for sym in "QNBKR":
-        r_val, r_unc, n_pts, note = read[sym]
-        f_val, f_unc = fit.get(sym, math.nan), fit_u.get(sym, math.nan)
-        if sym in fit and f_val == 0.0:
-            note = "; ".join(
-                filter(None, [note, "fitted to zero (uncertainty is a 1σ upper limit)"])
-            )
-        if math.isfinite(r_val):
-            value, unc, source = r_val, r_unc, "read-off"
-        elif math.isfinite(f_val):
-            value, unc, source = f_val, f_unc, "fit"
-        else:
-            value, unc, source = math.nan, math.nan, "none"
-        terms.append(
-            NoiseTerm(
-                name=names[sym],
-                symbol=sym,
-                unit=units[sym],
-                value=value,
-                uncertainty=unc,
-                source=source,
-                readoff=r_val,
-                readoff_uncertainty=r_unc,
-                fit=f_val,
-                fit_uncertainty=f_unc,
-                slope=_TERM_SLOPES[sym],
-                n_points=n_pts,
-                note=note,
-            )
-        )
-    n_val = terms[1].value
-    return NoiseTerms(
-        terms=tuple(terms),
-        unit=result.unit,
-        noise_density_two_sided=n_val * density_factor,
-        noise_density_one_sided=math.sqrt(2.0) * n_val * density_factor,
-        density_unit=density_unit,
-        fit_chi2=chi2,
-        fit_dof=dof,
+
+def _foreign_shares(tau, fit) -> dict[str, np.ndarray]:
+    """For each fitted term of Q, N, K, R: the share of σ² the fit gives the other terms."""
+    fitted_var = {k: _term_variance(k, tau, v) for k, v in fit.items()}
+    foreign: dict[str, np.ndarray] = {}
+    if fitted_var:
+        total_var = sum(fitted_var.values())
+        for sym in "QNKR":
+            if sym in fitted_var:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    share = 1.0 - fitted_var[sym] / total_var
+                foreign[sym] = np.clip(np.nan_to_num(share, nan=1.0), 0.0, 1.0)
+    return foreign
+
+
+def _minimum_readoff(dev, u_log, alpha) -> tuple[float, float, int, str]:
+    """B = σ_min / 0.664 at the curve's minimum, with what makes it only a bound."""
+    if not dev.size:
+        return (math.nan, math.nan, 0, "no usable points")
+    i = int(np.argmin(dev))
+    b = float(dev[i]) / FLICKER_FACTOR
+    notes = []
+    if i == dev.size - 1:
+        notes.append("σ still falling at the longest τ: σ_min/0.664 is an upper bound")
+    elif i == 0 and dev.size > 1:
+        notes.append("σ rising from the shortest τ: the minimum is not resolved (upper bound)")
+    if alpha[i] != -1:
+        notes.append(f"noise at the minimum identified as α = {int(alpha[i])}, not flicker")
+    return (b, b * float(u_log[i]), 1, "; ".join(notes))
+
+
+def _chosen(sym, readoff, fit, fit_u, name, unit) -> NoiseTerm:
+    """Term ``sym``: the read-off where there is one, else the fit."""
+    r_val, r_unc, n_pts, note = readoff
+    f_val, f_unc = fit.get(sym, math.nan), fit_u.get(sym, math.nan)
+    if sym in fit and f_val == 0.0:
+        note = "; ".join(filter(None, [note, "fitted to zero (uncertainty is a 1σ upper limit)"]))
+    if math.isfinite(r_val):
+        value, unc, source = r_val, r_unc, "read-off"
+    elif math.isfinite(f_val):
+        value, unc, source = f_val, f_unc, "fit"
+    else:
+        value, unc, source = math.nan, math.nan, "none"
+    return NoiseTerm(
+        name=name,
+        symbol=sym,
+        unit=unit,
+        value=value,
+        uncertainty=unc,
+        source=source,
+        readoff=r_val,
+        readoff_uncertainty=r_unc,
+        fit=f_val,
+        fit_uncertainty=f_unc,
+        slope=_TERM_SLOPES[sym],
+        n_points=n_pts,
+        note=note,
     )
 
 
