@@ -19,6 +19,8 @@ from statistics import NormalDist
 import numpy as np
 
 from . import quaternion
+from .attitude import tilt_angle
+from .columns import TRUTH_QUATERNION
 
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
@@ -32,8 +34,6 @@ SHIFT_GRID_S = np.round(np.arange(-200, 201, 5) * 1e-3, 3)
 def up_error_deg(q_est, q_true) -> np.ndarray:
     """Angle between the estimated and the true "up" (navigation z in the estimate's axes), deg:
     :func:`imulib.attitude.tilt_angle` in degrees."""
-    from .attitude import tilt_angle
-
     return np.degrees(tilt_angle(q_est, q_true))
 
 
@@ -60,16 +60,17 @@ def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.
 
     ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.navigation.truth_ok`.
     """
+    # Lazy: SciPy only for this score (and chi2_mean_bounds's small k), and navigation
+    # imports this module (so navigation cannot be imported at the top).
     from scipy.spatial.transform import Rotation, Slerp
 
-    from .navigation import TRUTH_Q_COLUMNS, truth_ok
+    from .navigation import truth_ok
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)
     use = ok if samples is None else ok & np.asarray(samples, bool)
-    slerp = Slerp(
-        t[ok], Rotation.from_quat(df[TRUTH_Q_COLUMNS].to_numpy(float)[ok][:, [1, 2, 3, 0]])
-    )
+    q_true = df[list(TRUTH_QUATERNION)].to_numpy(float)
+    slerp = Slerp(t[ok], Rotation.from_quat(q_true[ok][:, [1, 2, 3, 0]]))
     q_est = np.asarray(q_est, float)[use]
     out = np.empty(len(shifts_s))
     for i, s in enumerate(shifts_s):
