@@ -71,7 +71,7 @@ def test_one_owner_for_units_and_column_names():
     # robot reader use them, not copies.
     from imulib import channels, columns, logs, robot_mat, sensors
 
-    assert logs._TO_SI is sensors.UNIT_TO_SI
+    assert logs.formats._TO_SI is sensors.UNIT_TO_SI
     assert channels._ROLE is columns.ROLE
     assert sensors.sensor("L3GD20H-gyro").native_to_si == sensors.UNIT_TO_SI["dps"]
     assert robot_mat._COLUMNS["SENSgyro"] is columns.GYRO
