@@ -3,6 +3,9 @@
 The package is laid out by concern; every public name is re-exported here, so
 ``imulib.kalman.run`` and friends are the entry points:
 
+* :mod:`~imulib.kalman.core` — the one predict/update step (Joseph form) under every filter of
+  imulib: this loop, :func:`imulib.navigation.wiener_position` and
+  :func:`imulib.attitude.attitude_ekf`;
 * :mod:`~imulib.kalman.filter` — the textbook predict/update loop (thesis eqs. 4.8-4.13,
   corrected), :func:`run` and :func:`run_many`, and their results;
 * :mod:`~imulib.kalman.exact` — the private engine that evaluates the constant-gain tail of a
