@@ -29,7 +29,7 @@ import sys
 import numpy as np
 
 import imulib
-from imulib import attitude, datasets, navigation, scoring
+from imulib import attitude, columns, datasets, navigation, scoring
 from imulib.reference_calibration import gyro_against_reference
 from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
 from imulib.track_inputs import TrackCalibration
@@ -97,7 +97,7 @@ def main(out_path):
     for key, d in records.items():
         t = d["t_s"].to_numpy()
         w, f, _ = cal[key].apply(
-            d[navigation.GYRO_COLUMNS].to_numpy(), d[navigation.ACCEL_COLUMNS].to_numpy()
+            d[list(columns.GYRO)].to_numpy(), d[list(columns.ACCEL)].to_numpy()
         )
         tilt[key] = {}
         for gn, an in GRID:

@@ -39,16 +39,17 @@ import numpy as np
 
 from . import quaternion
 from .attitude import AttitudeResult
+from .columns import ACCEL, GYRO, MAG, TRUTH_POSITION, TRUTH_QUATERNION
 from .kalman import core
 from .models import constant_acceleration, discretize
 from .sensors import STANDARD_GRAVITY_MPS2
+from .truth import truth_in_nav_frame, truth_latency, truth_ok
 
 __all__ = [
     "PositionResult", "TRACK_COLUMNS", "TRACK_EXTRA_COLUMNS", "ATTITUDE_DEFAULTS",
     "nav_acceleration", "detect_still", "leaked_gravity_std", "simulate_leaked_gravity",
     "wiener_position", "wiener_steps", "smooth_position", "track", "truth_latency",
     "truth_in_nav_frame", "truth_ok", "evaluate", "nis_verdict", "track_command",
-    "ACCEL_COLUMNS", "GYRO_COLUMNS", "MAG_COLUMNS", "TRUTH_Q_COLUMNS", "TRUTH_P_COLUMNS",
 ]  # fmt: skip
 
 
@@ -373,14 +374,6 @@ TRACK_EXTRA_COLUMNS = (
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
     "mag_used",
 )  # fmt: skip
-#: The log columns :func:`track` reads (as :func:`imulib.read_log` names them): specific
-#: force, angular rate, magnetic field (sensor axes), and the robot's truth orientation
-#: (scalar first) and position. Lists, so that ``df[GYRO_COLUMNS]`` selects the columns.
-ACCEL_COLUMNS = ["ax_mps2", "ay_mps2", "az_mps2"]
-GYRO_COLUMNS = ["gx_rads", "gy_rads", "gz_rads"]
-MAG_COLUMNS = ["mx_T", "my_T", "mz_T"]
-TRUTH_Q_COLUMNS = ["truth_qw", "truth_qx", "truth_qy", "truth_qz"]
-TRUTH_P_COLUMNS = ["truth_x_m", "truth_y_m", "truth_z_m"]
 
 
 #: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
@@ -437,20 +430,20 @@ def track(
 
     from .attitude import attitude_ekf
 
-    missing = [c for c in ["t_s", *ACCEL_COLUMNS, *GYRO_COLUMNS] if c not in df.columns]
+    missing = [c for c in ["t_s", *ACCEL, *GYRO] if c not in df.columns]
     if missing:
         raise ValueError(f"the log has no column(s) {missing}: track needs t_s, accel and gyro")
     if zupt not in ("auto", "off", True, False):
         raise ValueError(f"zupt must be 'auto' or 'off', got {zupt!r}")
     t = df["t_s"].to_numpy(float)
-    f, w = df[ACCEL_COLUMNS].to_numpy(float), df[GYRO_COLUMNS].to_numpy(float)
+    f, w = df[list(ACCEL)].to_numpy(float), df[list(GYRO)].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
-        if any(c not in df.columns for c in MAG_COLUMNS):
-            raise ValueError(f"--mag needs the magnetometer columns {MAG_COLUMNS}")
-        m, info["mag"] = _calibrated_field(df[MAG_COLUMNS].to_numpy(float), f, calibration)
+        if any(c not in df.columns for c in MAG):
+            raise ValueError(f"--mag needs the magnetometer columns {list(MAG)}")
+        m, info["mag"] = _calibrated_field(df[list(MAG)].to_numpy(float), f, calibration)
         options |= {"mag_reference": info["mag"]["reference"]}
     if calibration is not None:
         w, f, _ = calibration.apply(w, f)
@@ -526,66 +519,6 @@ def _calibrated_field(mag, accel, calibration):
         "residual_rms_this_record": residual, "reference": [norm, dip],
         "reference_dip_deg": math.degrees(dip),
     }  # fmt: skip
-
-
-def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float:
-    """Delay of the sensor's timestamps behind the robot's clock, s, from the data.
-
-    The robot's angular speed |ω| (from its quaternions, central differences over ±50 ms on a
-    5 ms grid) is cross-correlated with the gyro's (smoothed over 100 ms); the lag of the
-    peak is returned. Positive: the sensor sample stamped t was taken at robot time t − τ.
-    """
-    from scipy.spatial.transform import Rotation, Slerp
-
-    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    rot = Rotation.from_quat(df[TRUTH_Q_COLUMNS].to_numpy(float)[ok][:, [1, 2, 3, 0]])
-    slerp = Slerp(t[ok], rot)
-    h = 0.05
-    grid = np.arange(t[ok][0] + h + max_lag_s, t[ok][-1] - h - max_lag_s, step_s)
-    w_truth = (slerp(grid - h).inv() * slerp(grid + h)).magnitude() / (2 * h)
-    w_gyro = np.interp(grid, t, np.linalg.norm(df[GYRO_COLUMNS].to_numpy(float), axis=1))
-    w_gyro = np.convolve(w_gyro, np.ones(20) / 20, "same")
-    lags = np.arange(-int(max_lag_s / step_s), int(max_lag_s / step_s) + 1)
-    corr = [np.corrcoef(np.roll(w_truth, lag), w_gyro)[0, 1] for lag in lags]
-    return float(lags[int(np.argmax(corr))] * step_s)
-
-
-def truth_ok(df) -> np.ndarray:
-    """(N,) bool: the samples whose truth can be scored against.
-
-    False where the decoder renormalised the truth quaternion (``df.attrs["truth_renormalised"]``,
-    1-based sample numbers: upstream interpolation across q → −q); all True otherwise.
-    """
-    bad = df.attrs.get("truth_renormalised", [])
-    if not len(bad):
-        return np.ones(len(df), bool)
-    return ~np.isin(np.asarray(df.attrs["line"]), bad)
-
-
-def truth_in_nav_frame(df, latency_s: float = 0.0):
-    """Truth orientation and position in the tracker's navigation frame, at the sensor times.
-
-    The navigation frame is the robot base frame turned about z to the tool's initial heading
-    and with its origin at the first sample: q_nav = Rz(−ψ₀) ⊗ q_truth, p_nav = Rz(−ψ₀)(p − p₀).
-    With ``latency_s`` (:func:`truth_latency`) the truth is taken at t − τ (slerp for the
-    orientation, linear for the position, held at the ends).
-    """
-    from scipy.spatial.transform import Rotation, Slerp
-
-    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
-    q = df[TRUTH_Q_COLUMNS].to_numpy(float)
-    p = df[TRUTH_P_COLUMNS].to_numpy(float)
-    if latency_s:
-        tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
-        slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
-        q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]
-        p = np.column_stack([np.interp(t - latency_s, t, p[:, i]) for i in range(3)])
-    R0 = quaternion.matrix(q[0])
-    yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
-    q_nav = quaternion.multiply(quaternion.exp([0.0, 0.0, -yaw0]), q)
-    c, s = np.cos(yaw0), np.sin(yaw0)
-    Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return q_nav, (p - p[0]) @ Rz_inv.T
 
 
 def evaluate(df, out, att: AttitudeResult, *, latency_s: float | None = None) -> dict:
@@ -693,7 +626,7 @@ def track_command(df, *, plot=False, title="", calibration=None, **options):
     }
     summary |= info
     summary["attitude_nis"] = nis_verdict(att.nis, 3)
-    has_truth = all(c in df.columns for c in (*TRUTH_Q_COLUMNS, *TRUTH_P_COLUMNS))
+    has_truth = all(c in df.columns for c in (*TRUTH_QUATERNION, *TRUTH_POSITION))
     if has_truth:
         from .scoring import best_shift
 

@@ -13,7 +13,7 @@ robot's pose as the reference, three error sources can be measured on real recor
   rotation D with Δθ_ref ≈ D Σ(Aω − b)Δt (three parameters, Gauss–Newton) is what the mounting
   changed by; D = I if the board was not moved. The sensor's own attitude is then the robot's
   turned by D, R_sensor = R_tool D.
-* **Sensor-to-robot latency** (:func:`imulib.navigation.truth_latency`), applied first.
+* **Sensor-to-robot latency** (:func:`imulib.truth.truth_latency`), applied first.
 * **Accelerometer bias, scale, misalignment** (:func:`specific_force_windows`): over short
   windows the robot's specific force in tool axes is known from its orientation and its
   positions; with the window means of the accelerometer these are known-attitude pairs for
@@ -36,7 +36,7 @@ from scipy.spatial.transform import Rotation
 from . import quaternion
 from .attitude import skew
 from .columns import ACCEL, GYRO
-from .navigation import truth_in_nav_frame, truth_ok
+from .truth import truth_in_nav_frame, truth_ok
 from .units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
@@ -141,7 +141,7 @@ def gyro_against_reference(
         Robot-mat recordings of one board (``t_s``, ``g*_rads``, ``truth_q*``), pooled.
     latency_s : float or list of float
         Sensor latency behind the robot clock per record
-        (:func:`imulib.navigation.truth_latency`).
+        (:func:`imulib.truth.truth_latency`).
     window_s : float
         Window length, s (non-overlapping windows, short enough that rotation increments
         nearly commute: at 90 °/s a 0.1 s window turns 9°).
@@ -195,7 +195,7 @@ def mounting_change(
     calibration : GyroCalibration
         Fitted on other recordings of the same board.
     latency_s : float
-        Sensor latency behind the robot clock (:func:`imulib.navigation.truth_latency`).
+        Sensor latency behind the robot clock (:func:`imulib.truth.truth_latency`).
     window_s, min_rate : float
         As in :func:`gyro_against_reference`.
     iterations : int

@@ -2,7 +2,7 @@
 
 * **Reference**: the robot's tool attitude (``truth_q*``), no per-record fit.
 * **Clock**: a filter is scored at a constant shift s of the truth's clock (truth taken at
-  t − s, slerped, :func:`imulib.navigation.truth_in_nav_frame`); its *best* shift is the one
+  t − s, slerped, :func:`imulib.truth.truth_in_nav_frame`); its *best* shift is the one
   of a grid (default −200 … 200 ms, 5 ms steps) with the smallest tilt RMS. A best shift is
   fitted against the record's truth: it compares filters with each other, not with the clock.
 * **Tilt error**: the angle between the estimated and the true "up" in the estimate's axes.
@@ -21,6 +21,7 @@ import numpy as np
 from . import quaternion
 from .attitude import tilt_angle
 from .columns import TRUTH_QUATERNION
+from .truth import truth_ok
 
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
@@ -58,13 +59,9 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
 def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:
     """Tilt RMS (deg) of the orientation ``q_est`` (N, 4) at each clock shift of the truth.
 
-    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.navigation.truth_ok`.
+    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.truth.truth_ok`.
     """
-    # Lazy: SciPy only for this score (and chi2_mean_bounds's small k), and navigation
-    # imports this module (so navigation cannot be imported at the top).
-    from scipy.spatial.transform import Rotation, Slerp
-
-    from .navigation import truth_ok
+    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for this score
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)

@@ -25,8 +25,8 @@ import numpy as np
 
 from .columns import MAG
 from .magnetometer import fit_ellipsoid
-from .navigation import truth_latency
 from .reference_calibration import gyro_against_reference
+from .truth import truth_latency
 
 __all__ = [
     "TrackCalibration", "fit_calibration", "read_calibration", "noise_from_allan",
@@ -93,7 +93,7 @@ class TrackCalibration:
 def fit_calibration(df, source: str = "") -> TrackCalibration:
     """Fit a calibration on a record with truth columns: latency, gyro, magnetometer.
 
-    The latency is :func:`imulib.navigation.truth_latency`; the gyro fit
+    The latency is :func:`imulib.truth.truth_latency`; the gyro fit
     :func:`imulib.reference_calibration.gyro_against_reference` at that latency; the field's
     hard and soft iron :func:`imulib.magnetometer.fit_ellipsoid` where the record has
     magnetometer columns whose directions spread enough (else no ``mag``).

@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .sensors import STANDARD_GRAVITY_MPS2
+from .truth import truth_in_nav_frame, truth_ok
 
 __all__ = [
     "still_statistic", "detect_still", "still_precision_recall", "truth_speed", "window_difference",
@@ -120,12 +121,10 @@ def truth_speed(df, latency_s: float = 0.0, *, half_window_s: float = 0.05):
 
     Central differences over ±``half_window_s`` of the truth positions (linear interpolation)
     and orientations (slerp) in the navigation frame, taken at the sensor's times shifted by
-    ``latency_s`` (:func:`imulib.navigation.truth_in_nav_frame`); the robot's values are
+    ``latency_s`` (:func:`imulib.truth.truth_in_nav_frame`); the robot's values are
     interpolated to the sensor's bursty stamps, so sample-to-sample differences would be noise.
     """
     from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for the truth
-
-    from .navigation import truth_in_nav_frame, truth_ok  # lazy: navigation imports this module
 
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)

@@ -100,3 +100,79 @@ def test_gravity_is_spelt_g_mps2():
                 if "g" in inspect.signature(obj).parameters:
                     spelt_g.append(f"{info.name}.{name}")
     assert spelt_g == []
+
+
+def _import_graph():
+    """imulib's modules and their imports of each other, read from the source (module-level and
+    function-level imports alike): {module: {module: line}}."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "imulib"
+    modules = {}
+    for path in root.rglob("*.py"):
+        parts = list(path.relative_to(root.parent).with_suffix("").parts)
+        is_package = parts[-1] == "__init__"
+        modules[".".join(parts[:-1] if is_package else parts)] = (path, is_package)
+    graph = {}
+    for name, (path, is_package) in modules.items():
+        edges = graph.setdefault(name, {})
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = name.split(".")[: None if is_package else -1]
+                    base = base[: len(base) - node.level + 1]
+                    base = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    base = node.module or ""
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
+                           for a in node.names]  # fmt: skip
+            else:
+                continue
+            for target in targets:
+                while target and target not in modules:  # a name inside a module
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    edges.setdefault(target, node.lineno)
+    return graph
+
+
+def test_the_import_graph_has_no_circle():
+    """No module reaches itself through the imports of others (issue 26: "the import graph has
+    no circle"), counting the imports inside functions, which hide arrows from a reader."""
+    graph = _import_graph()
+    done, path, circles = set(), [], []
+
+    def visit(name):
+        if name in path:
+            circles.append(path[path.index(name) :] + [name])
+            return
+        if name in done:
+            return
+        path.append(name)
+        for target in graph[name]:
+            visit(target)
+        path.pop()
+        done.add(name)
+
+    for name in sorted(graph):
+        visit(name)
+    assert circles == [], "\n".join(
+        " -> ".join(f"{a} (line {graph[a][b]})" for a, b in zip(c, c[1:], strict=False))
+        for c in circles
+    )
+
+
+def test_nothing_imports_the_package_above_it():
+    """A module imports its siblings and what is below them, never a package that contains
+    it (issue 26: "nothing flowing back up"); the version string is the one exception."""
+    graph = _import_graph()
+    upward = [
+        f"{name} imports {target} (line {line})"
+        for name, edges in graph.items()
+        for target, line in edges.items()
+        if name.startswith(target + ".") and not (target == "imulib" and name == "imulib.cli")
+    ]
+    assert upward == []

@@ -58,7 +58,7 @@ from urllib.parse import quote, urlencode
 import nbformat
 
 from .. import layout
-from . import ROOT
+from ..layout import ROOT
 from .figures import FIGURES_DIR, STATUSES, read_map
 
 __all__ = [

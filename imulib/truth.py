@@ -1,0 +1,75 @@
+"""The robot arm's ground truth, as the tracker sees it: which samples can be scored, the
+sensor clock's delay behind the robot's, and the truth's orientation and position in the
+tracker's navigation frame (chapter 6; :mod:`imulib.scoring`, :mod:`imulib.zupt` and
+:mod:`imulib.reference_calibration` score against it, :mod:`imulib.navigation` evaluates a
+track with it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import quaternion
+from .columns import GYRO, TRUTH_POSITION, TRUTH_QUATERNION
+
+__all__ = ["truth_latency", "truth_ok", "truth_in_nav_frame"]
+
+
+def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float:
+    """Delay of the sensor's timestamps behind the robot's clock, s, from the data.
+
+    The robot's angular speed |ω| (from its quaternions, central differences over ±50 ms on a
+    5 ms grid) is cross-correlated with the gyro's (smoothed over 100 ms); the lag of the
+    peak is returned. Positive: the sensor sample stamped t was taken at robot time t − τ.
+    """
+    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for the truth
+
+    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
+    rot = Rotation.from_quat(df[list(TRUTH_QUATERNION)].to_numpy(float)[ok][:, [1, 2, 3, 0]])
+    slerp = Slerp(t[ok], rot)
+    h = 0.05
+    grid = np.arange(t[ok][0] + h + max_lag_s, t[ok][-1] - h - max_lag_s, step_s)
+    w_truth = (slerp(grid - h).inv() * slerp(grid + h)).magnitude() / (2 * h)
+    w_gyro = np.interp(grid, t, np.linalg.norm(df[list(GYRO)].to_numpy(float), axis=1))
+    w_gyro = np.convolve(w_gyro, np.ones(20) / 20, "same")
+    lags = np.arange(-int(max_lag_s / step_s), int(max_lag_s / step_s) + 1)
+    corr = [np.corrcoef(np.roll(w_truth, lag), w_gyro)[0, 1] for lag in lags]
+    return float(lags[int(np.argmax(corr))] * step_s)
+
+
+def truth_ok(df) -> np.ndarray:
+    """(N,) bool: the samples whose truth can be scored against.
+
+    False where the decoder renormalised the truth quaternion (``df.attrs["truth_renormalised"]``,
+    1-based sample numbers: upstream interpolation across q → −q); all True otherwise.
+    """
+    bad = df.attrs.get("truth_renormalised", [])
+    if not len(bad):
+        return np.ones(len(df), bool)
+    return ~np.isin(np.asarray(df.attrs["line"]), bad)
+
+
+def truth_in_nav_frame(df, latency_s: float = 0.0):
+    """Truth orientation and position in the tracker's navigation frame, at the sensor times.
+
+    The navigation frame is the robot base frame turned about z to the tool's initial heading
+    and with its origin at the first sample: q_nav = Rz(−ψ₀) ⊗ q_truth, p_nav = Rz(−ψ₀)(p − p₀).
+    With ``latency_s`` (:func:`truth_latency`) the truth is taken at t − τ (slerp for the
+    orientation, linear for the position, held at the ends).
+    """
+    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for the truth
+
+    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
+    q = df[list(TRUTH_QUATERNION)].to_numpy(float)
+    p = df[list(TRUTH_POSITION)].to_numpy(float)
+    if latency_s:
+        tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
+        slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
+        q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]
+        p = np.column_stack([np.interp(t - latency_s, t, p[:, i]) for i in range(3)])
+    R0 = quaternion.matrix(q[0])
+    yaw0 = np.arctan2(R0[1, 0], R0[0, 0])
+    q_nav = quaternion.multiply(quaternion.exp([0.0, 0.0, -yaw0]), q)
+    c, s = np.cos(yaw0), np.sin(yaw0)
+    Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return q_nav, (p - p[0]) @ Rz_inv.T
