@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..columns import ROLE, si_column
 from ..errors import quote
 from ..sensors import INT16_MAX, INT16_MIN, sensor
 from ..sensors import UNIT_TO_SI as _TO_SI
@@ -35,8 +36,6 @@ FORMATS = ("pololu", "pololu-legacy", "pololu-gyro", "pololu-ahrs", "columns", "
 _COLUMN_RE = re.compile(r"^(?P<q>[agm])(?P<axis>[xyz])_(?P<unit>counts|mps2|g|rads|dps|T|gauss)$")
 # Divisors from the file's time unit to seconds (division keeps ms values exactly rounded).
 _TIME_UNITS = {"t_ms": 1e3, "t_us": 1e6, "t_s": 1.0}
-_SI_NAME = {"a": "mps2", "g": "rads", "m": "T"}
-_ROLE = {"a": "accel", "g": "gyro", "m": "mag"}
 
 _DEFAULT_SENSORS = {
     "accel": "LSM303D-accel",
@@ -115,7 +114,7 @@ def _fields_for(fmt, columns, ahrs_analog):
                 if unit == "counts":
                     fields.append(_counts_field(name, q, axis))
                 else:
-                    out = f"{q}{axis}_{_SI_NAME[q]}"
+                    out = si_column(q, axis)
                     fields.append(_Field(name, out, "float", to_si=_TO_SI[unit]))
             else:
                 fields.append(_Field(name, name, "float"))  # passed through unchanged
@@ -126,7 +125,7 @@ def _fields_for(fmt, columns, ahrs_analog):
 
 
 def _counts_field(name, quantity, axis):
-    return _Field(name, f"{quantity}{axis}_{_SI_NAME[quantity]}", "int16", role=_ROLE[quantity])
+    return _Field(name, si_column(quantity, axis), "int16", role=ROLE[quantity])
 
 
 def _tokens(fmt, text, delimiter):
