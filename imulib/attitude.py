@@ -157,7 +157,7 @@ class AttitudeResult:
     accel_scale : ndarray, shape (N, 3, 3)
         Accelerometer scale-factor/misalignment estimate M (f = (I + M) f_true + β), zeros if
         not estimated.
-    g : float
+    g_mps2 : float
         Gravity magnitude the filter used, m/s².
     accel_gated : ndarray of bool, shape (N,), optional
         Samples whose accelerometer update the gate skipped (``accel_gate_deg``); None when the
@@ -179,7 +179,7 @@ class AttitudeResult:
     nis: np.ndarray
     accel_bias: np.ndarray
     accel_scale: np.ndarray
-    g: float = STANDARD_GRAVITY_MPS2
+    g_mps2: float = STANDARD_GRAVITY_MPS2
     accel_gated: np.ndarray | None = None
     q_prior: np.ndarray | None = None
     P_prior: np.ndarray | None = None
@@ -205,7 +205,7 @@ class AttitudeResult:
         if self.P.shape[1] == 9:
             return self.accel_bias_cov_nav()
         R = quat_to_matrix(self.q)
-        g_s = self.g * R[:, 2, :]
+        g_s = self.g_mps2 * R[:, 2, :]
         # d(β + M g_s) / d[β, vec M] = [I, I ⊗ g_sᵀ], turned into the navigation frame
         dM = np.einsum("ij,nk->nijk", np.eye(3), g_s).reshape(-1, 3, 9)
         J = R @ np.concatenate([np.broadcast_to(np.eye(3), dM.shape[:1] + (3, 3)), dM], axis=2)
@@ -249,13 +249,13 @@ def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gy
     return q / np.linalg.norm(q), b, core.propagate(P, F, Q), F, Q
 
 
-def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
+def accel_model(q, g_mps2, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     """h = (I + M) R(q)ᵀ [0, 0, g] + β and its Jacobian H (module docstring).
 
     Without ``accel_scale`` (M = 0, not estimated) H = [[g_s]×, 0, I] is 3 × 9; with it
     H = [(I + M)[g_s]×, 0, I, I ⊗ g_sᵀ] is 3 × 18 (M row-major in the state).
     """
-    gravity = g * quaternion.matrix_single(q)[2]  # g_s = R^T g e_z: the third row of R
+    gravity = g_mps2 * quaternion.matrix_single(q)[2]  # g_s = R^T g e_z: the third row of R
     if accel_scale is None:
         H = np.zeros((3, 9))
         H[:, :3] = skew(gravity)
@@ -269,17 +269,17 @@ def accel_model(q, g, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     return scale @ gravity + accel_bias, H
 
 
-def update(q, b, beta, M, P, f, accel_noise, g, gate_cos=None):
+def update(q, b, beta, M, P, f, accel_noise, g_mps2, gate_cos=None):
     """One accelerometer update (module docstring); returns q, b, β, M, P, NIS.
 
     M is the accelerometer scale/misalignment estimate, or None when it is not estimated.
     With ``gate_cos``, a sample whose f is further from h than the angle of that cosine is not
     used: the state comes back unchanged and the NIS is NaN.
     """
-    h, H = accel_model(q, g, beta, M)
+    h, H = accel_model(q, g_mps2, beta, M)
     if gate_cos is not None and f @ h < gate_cos * math.sqrt((f @ f) * (h @ h)):
         return q, b, beta, M, P, math.nan
-    var = accel_noise**2 + (math.sqrt(f @ f) - g) ** 2
+    var = accel_noise**2 + (math.sqrt(f @ f) - g_mps2) ** 2
     dx, P, _, _, nis = core.correct(None, P, f - h, H, var * _EYE3, _EYE_ERROR_STATE[P.shape[0]])
     return (*_inject(q, b, beta, M, dx), P, float(nis))
 
@@ -356,7 +356,7 @@ def attitude_ekf(
     keep_prior: bool = False,
     q0=None,
     init_samples: int = 10,
-    g: float = STANDARD_GRAVITY_MPS2,
+    g_mps2: float = STANDARD_GRAVITY_MPS2,
 ) -> AttitudeResult:
     """Run the error-state EKF over a record with its own time steps.
 
@@ -416,7 +416,7 @@ def attitude_ekf(
     q0 : (4,) array_like, optional
         Initial orientation; default from the mean of the first ``init_samples``
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
-    g : float
+    g_mps2 : float
         Gravity magnitude, m/s².
 
     Returns
@@ -467,7 +467,7 @@ def attitude_ekf(
             )
             if keep_prior:
                 q_prior[k], P_prior[k], Fs[k] = q, P, F
-        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g, gate_cos)
+        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g_mps2, gate_cos)
         if mag is not None and (
             mag_reference is None
             or field_is_undisturbed(q, mag[k], mag_reference, mag_norm_tol, mag_dip_tol)
@@ -490,7 +490,7 @@ def attitude_ekf(
         nis=nis,
         accel_bias=betas,
         accel_scale=Ms,
-        g=g,
+        g_mps2=g_mps2,
         accel_gated=np.isnan(nis),  # inputs are finite, so only a gated update has no NIS
         **extra,
     )

@@ -53,7 +53,7 @@ __all__ = [
 ]  # fmt: skip
 
 
-def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVITY_MPS2):
+def nav_acceleration(att: AttitudeResult, accel_mps2, g_mps2: float = STANDARD_GRAVITY_MPS2):
     """Kinematic acceleration in the navigation frame, R(q)(I + M)⁻¹(f − β) − [0, 0, g], m/s².
 
     β and M are the attitude filter's accelerometer bias and scale/misalignment estimates
@@ -61,7 +61,7 @@ def nav_acceleration(att: AttitudeResult, accel_mps2, g: float = STANDARD_GRAVIT
     """
     f = np.asarray(accel_mps2, float) - att.accel_bias
     f = np.linalg.solve(np.eye(3) + att.accel_scale, f[..., None])[..., 0]
-    return np.einsum("nij,nj->ni", quaternion.matrix(att.q), f) - [0.0, 0.0, g]
+    return np.einsum("nij,nj->ni", quaternion.matrix(att.q), f) - [0.0, 0.0, g_mps2]
 
 
 def detect_still(
@@ -105,7 +105,7 @@ def leaked_gravity_std(
     *,
     tilt_fraction: float = 0.5,
     scale_std: float = 0.01,
-    g: float = STANDARD_GRAVITY_MPS2,
+    g_mps2: float = STANDARD_GRAVITY_MPS2,
 ) -> np.ndarray:
     """σ of the slowly varying error of :func:`nav_acceleration`, per axis, m/s², (N, 3).
 
@@ -122,9 +122,9 @@ def leaked_gravity_std(
     # the tilt about y into x, the tilt about x into y
     var = np.stack(
         [
-            (tilt_fraction * g) ** 2 * tilt[:, 1, 1] + beta[:, 0, 0],
-            (tilt_fraction * g) ** 2 * tilt[:, 0, 0] + beta[:, 1, 1],
-            beta[:, 2, 2] + (scale_std * g) ** 2,
+            (tilt_fraction * g_mps2) ** 2 * tilt[:, 1, 1] + beta[:, 0, 0],
+            (tilt_fraction * g_mps2) ** 2 * tilt[:, 0, 0] + beta[:, 1, 1],
+            beta[:, 2, 2] + (scale_std * g_mps2) ** 2,
         ],
         axis=1,
     )

@@ -81,7 +81,7 @@ def test_one_owner_for_units_and_column_names():
 
 
 def test_gravity_is_spelt_g_mps2():
-    # STYLE: names carry their SI unit. (navigation and attitude are being reworked elsewhere.)
+    # STYLE: names carry their SI unit.
     import importlib
     import inspect
     import pkgutil
@@ -90,9 +90,7 @@ def test_gravity_is_spelt_g_mps2():
 
     spelt_g = []
     for info in pkgutil.walk_packages(imulib.__path__, "imulib."):
-        if info.name.startswith(("imulib.tooling", "imulib.cli")) or info.name.endswith(
-            ("__main__", "navigation", "attitude")
-        ):
+        if info.name.startswith(("imulib.tooling", "imulib.cli")) or info.name.endswith("__main__"):
             continue
         module = importlib.import_module(info.name)
         for name, obj in vars(module).items():

@@ -36,7 +36,7 @@ def _attitude(q, P, accel_bias=None, accel_scale=None):
     return attitude.AttitudeResult(
         t_s=np.zeros(n), q=q, bias=np.zeros((n, 3)), P=P, nis=np.zeros(n),
         accel_bias=np.zeros((n, 3)) if accel_bias is None else accel_bias,
-        accel_scale=np.zeros((n, 3, 3)) if accel_scale is None else accel_scale, g=G,
+        accel_scale=np.zeros((n, 3, 3)) if accel_scale is None else accel_scale, g_mps2=G,
     )  # fmt: skip
 
 
@@ -80,7 +80,7 @@ def test_leaked_gravity_std_maps_each_tilt_axis_onto_the_other_horizontal_axis()
     P = np.zeros((1, 9, 9))
     P[0, :3, :3] = R.T @ np.diag([0.01**2, 0.0, 0.0]) @ R  # sigma 0.01 rad about nav x
     att = _attitude(q, P)
-    leak = navigation.leaked_gravity_std(att, tilt_fraction=0.5, scale_std=0.01, g=G)
+    leak = navigation.leaked_gravity_std(att, tilt_fraction=0.5, scale_std=0.01, g_mps2=G)
     np.testing.assert_allclose(leak[0], [0.0, 0.5 * G * 0.01, 0.01 * G], atol=1e-12)
 
 
