@@ -221,16 +221,15 @@ def test_every_figure_is_written_under_its_name(tmp_path):
     chain = _chain(n=300)
     model, x0, P0, X, Z = _model_data(steps=50, runs=20)
     _, tests = cv.nees_table({"right": model}, X, Z, x0, P0)
-    written = [
-        cvp.plot_signal(chain, "position", "X", "5.9", figures_dir=tmp_path, show=False),
-        cvp.plot_error(chain, "velocity", "Y", "5.16", figures_dir=tmp_path, show=False),
-        cvp.plot_gain(chain, "velocity", "5.18", compare=model, figures_dir=tmp_path, show=False),
-        cvp.plot_nees(tests, 20, 1, tmp_path, show=False),
-    ]
+    cvp.plot_signal(chain, "position", "X", "5.9", figures_dir=tmp_path, show=False)
+    cvp.plot_error(chain, "velocity", "Y", "5.16", figures_dir=tmp_path, show=False)
+    cvp.plot_gain(chain, "velocity", "5.18", compare=model, figures_dir=tmp_path, show=False)
+    cvp.plot_nees(tests, 20, 1, tmp_path, show=False)
+    written = sorted(tmp_path.glob("*.png"))
     assert [p.name for p in written] == [
-        "fig-5.9.png",
+        "ch03-nees.png",
         "fig-5.16.png",
         "fig-5.18.png",
-        "ch03-nees.png",
+        "fig-5.9.png",
     ]
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in written)

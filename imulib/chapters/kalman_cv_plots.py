@@ -58,11 +58,6 @@ def plot_signal(
         As in :func:`imulib.plotting.thesis_figure`.
     marks : sequence of (k, y, kwargs)
         Extra lines marking what a verdict rests on (:func:`~imulib.chapters.kalman_cv.marks_for`).
-
-    Returns
-    -------
-    pathlib.Path
-        The figure's file.
     """
     i = STATE[(quantity, axis)]
     k = np.arange(1, len(chain["t"]) + 1)
@@ -79,7 +74,7 @@ def plot_signal(
         lines.append((k, column, dict(color="k", lw=0.9, label="truth")))
     lines += list(marks)
     label, unit = UNIT[quantity]
-    return plotting.thesis_figure(
+    plotting.thesis_figure(
         number,
         [dict(lines=lines, ylabel=f"{axis} {label} [{unit}]")],
         provenance=provenance,
@@ -105,7 +100,7 @@ def plot_error(
     In mm or mm/s: a ±σ band of a fraction of a mm around an error of nanometres is invisible
     on a linear axis in m. One panel for the thesis's error (estimate − measurement), one more
     against the truth where there is one; the y axis starts three decades below the largest σ.
-    Arguments as in :func:`plot_signal`; returns the figure's file.
+    Arguments as in :func:`plot_signal`.
     """
     i = STATE[(quantity, axis)]
     k = np.arange(1, len(chain["t"]) + 1)
@@ -149,7 +144,7 @@ def plot_error(
                 legend=legend,
             )
         )
-    return plotting.thesis_figure(
+    plotting.thesis_figure(
         number, panels, provenance=provenance, figures_dir=figures_dir, detail=detail, show=show
     )
 
@@ -179,11 +174,6 @@ def plot_gain(
         measurements, drawn with its DARE limit (:func:`imulib.kalman.steady_state`).
     provenance, detail, figures_dir, show
         As in :func:`imulib.plotting.thesis_figure`.
-
-    Returns
-    -------
-    pathlib.Path
-        The figure's file.
     """
     k = np.arange(1, len(chain["t"]) + 1)
     K = chain["result"].K
@@ -218,7 +208,7 @@ def plot_gain(
     panel = dict(
         lines=lines, ylabel=f"{quantity} gain [{units}]", hlines=hlines, legend=dict(fontsize=7.5)
     )
-    return plotting.thesis_figure(
+    plotting.thesis_figure(
         number,
         [panel],
         provenance=provenance,
@@ -234,7 +224,7 @@ def plot_gaussians(x_grid, pdf, printed, scipy_norm_cdf, figures_dir=None, show=
     """Thesis Fig. 4.2: the Gaussian density (eq. 4.7 corrected and as printed), ±nσ shares.
 
     ``pdf(x, mu, sigma)`` and ``printed(x, mu, sigma)`` are the chapter's two forms of eq. 4.7;
-    ``scipy_norm_cdf`` the standard normal CDF (the shaded shares). Returns the figure's file.
+    ``scipy_norm_cdf`` the standard normal CDF (the shaded shares).
     """
     fig, ax = plt.subplots()
     ax.plot(
@@ -257,7 +247,7 @@ def plot_gaussians(x_grid, pdf, printed, scipy_norm_cdf, figures_dir=None, show=
     ax.set_ylabel("probability density f(x)")
     ax.set_title("Fig. 4.2 — Gaussian distribution (closed form)\n(«Gauss Dağılım Grafiği»)")
     ax.legend(loc="upper right", fontsize=8)
-    return plotting.finish(fig, "fig-4.2", figures_dir, "theory", show)
+    plotting.finish(fig, "fig-4.2", figures_dir, "theory", show)
 
 
 def plot_bias_removal(t, velocities, truth, run, window_s, figures_dir=None, show=True):
@@ -276,10 +266,6 @@ def plot_bias_removal(t, velocities, truth, run, window_s, figures_dir=None, sho
         The data set's name (title).
     window_s : (float, float)
         The lead-in, s (title).
-
-    Returns
-    -------
-    pathlib.Path
     """
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
     ax1.plot(t, velocities["none"][0][:, 0], color="C3", label="raw output integrated")
@@ -305,7 +291,7 @@ def plot_bias_removal(t, velocities, truth, run, window_s, figures_dir=None, sho
         ax.set_xlabel("time [s]")
         ax.legend(fontsize=8)
     fig.suptitle(f"{run}: integrated x acceleration, three ways of handling the bias")
-    return plotting.finish(fig, "ch03-bias-removal", figures_dir, "simulated", show)
+    plotting.finish(fig, "ch03-bias-removal", figures_dir, "simulated", show)
 
 
 def plot_robot_translation(
@@ -326,10 +312,6 @@ def plot_robot_translation(
         The integrated acceleration, m/s and m.
     dataset : str
         The data set (title); ``end_s`` the end of the segment, s; ``q`` the filter's q, m²/s³.
-
-    Returns
-    -------
-    pathlib.Path
     """
     t = robot["t"]
     fig, axes = plt.subplots(5, 2, figsize=(10, 11.5), sharex=True)
@@ -376,7 +358,7 @@ def plot_robot_translation(
         f"integrated acceleration), q = {q:.2g} (NIS = 2)",
         fontsize=10,
     )
-    return plotting.finish(fig, "ch03-robot-translation", figures_dir, "real", show)
+    plotting.finish(fig, "ch03-robot-translation", figures_dir, "real", show)
 
 
 def plot_p_diagonals(
@@ -406,10 +388,6 @@ def plot_p_diagonals(
         var(vx) from the DARE, (m/s)².
     q_form : str
         Which Q (the legend of the prediction); ``name`` the run (title).
-
-    Returns
-    -------
-    pathlib.Path
     """
     n = len(t)
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -429,7 +407,7 @@ def plot_p_diagonals(
     ax.set_ylabel("posterior variance [m² or (m/s)²]")
     ax.set_title(f"Computed P diagonals, model 1 over {n} steps ({name})", fontsize=10)
     ax.legend(fontsize=7.5, loc="upper left")
-    return plotting.finish(fig, "ch03-observability", figures_dir, "theory", show)
+    plotting.finish(fig, "ch03-observability", figures_dir, "theory", show)
 
 
 def plot_q_form(z, forms, truth_v, q_forms, q, run, figures_dir=None, show=True):
@@ -437,7 +415,7 @@ def plot_q_form(z, forms, truth_v, q_forms, q, run, figures_dir=None, show=True)
 
     ``z``: the velocity measurements (m/s); ``forms``: ``{q_form: (model, result)}``;
     ``q_forms``: the chapter's form and the other, in drawing order; ``q`` (m²/s³) and ``run``
-    for the titles. Returns the figure's file.
+    for the titles.
     """
     k = np.arange(1, len(z) + 1)
     window = (k >= 40) & (k <= 260)  # around the first push (t = 1–3 s)
@@ -461,7 +439,7 @@ def plot_q_form(z, forms, truth_v, q_forms, q, run, figures_dir=None, show=True)
     fig.suptitle(
         f"{run}: the printed (continuous) Q and the named (discrete) Q with the same number q"
     )
-    return plotting.finish(fig, "ch03-q-form", figures_dir, "simulated", show)
+    plotting.finish(fig, "ch03-q-form", figures_dir, "simulated", show)
 
 
 def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run, figures_dir=None, show=True):
@@ -470,7 +448,7 @@ def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run, figures_dir=None, show=Tr
     ``sweep``: from :func:`~imulib.chapters.kalman_cv.nis_sweep`.
 
     ``qvv_over_r``: the NIS-accepted q's Q_vv/R (dotted line); ``n_monte_carlo`` and ``run``
-    for the titles. Returns the figure's file.
+    for the titles.
     """
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.4), sharex=True)
     columns = (
@@ -514,13 +492,13 @@ def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run, figures_dir=None, show=Tr
     axes[1, 0].text(0.03, 0.45, "R > Q", transform=axes[1, 0].transAxes, fontsize=9)
     axes[1, 0].text(0.85, 0.45, "Q > R", transform=axes[1, 0].transAxes, fontsize=9)
     fig.suptitle("Sweeping q at fixed r (dotted: the NIS-accepted q of the figures); shaded: R > Q")
-    return plotting.finish(fig, "ch03-tuning", figures_dir, "simulated", show)
+    plotting.finish(fig, "ch03-tuning", figures_dir, "simulated", show)
 
 
 def plot_nees(tests, n_monte_carlo, seed, figures_dir=None, show=True):
     """``ch03-nees``: the mean NEES per step of each filter, and its 95 % bounds.
 
-    ``tests``: from :func:`~imulib.chapters.kalman_cv.nees_table`. Returns the figure's file.
+    ``tests``: from :func:`~imulib.chapters.kalman_cv.nees_table`.
     """
     fig, ax = plt.subplots(figsize=(7, 4.3))
     for (label, test), color in zip(tests.items(), ("C0", "C1", "C3", "C4"), strict=False):
@@ -535,7 +513,7 @@ def plot_nees(tests, n_monte_carlo, seed, figures_dir=None, show=True):
         fontsize=10,
     )
     ax.legend(fontsize=8, ncol=2)
-    return plotting.finish(fig, "ch03-nees", figures_dir, "simulated", show)
+    plotting.finish(fig, "ch03-nees", figures_dir, "simulated", show)
 
 
 def plot_real_still(t, chains, dt_s, start_s, dataset, q, figures_dir=None, show=True):
@@ -552,10 +530,6 @@ def plot_real_still(t, chains, dt_s, start_s, dataset, q, figures_dir=None, show
         The record's nominal step, s (the log axes start at the first sample, ``t + dt_s``).
     dataset : str
         The data set (title); ``q`` the filters' q, m²/s³.
-
-    Returns
-    -------
-    pathlib.Path
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
     t_plot = t + dt_s  # log axes start at the first sample
@@ -581,7 +555,7 @@ def plot_real_still(t, chains, dt_s, start_s, dataset, q, figures_dir=None, show
         f"{dataset} (real), still: integrated horizontal acceleration and the CV filter "
         f"(q = {q:.2g})"
     )
-    return plotting.finish(fig, "ch03-real-still", figures_dir, "real", show)
+    plotting.finish(fig, "ch03-real-still", figures_dir, "real", show)
 
 
 def plot_knob(t, chain, title, truth_v=None):
@@ -603,4 +577,3 @@ def plot_knob(t, chain, title, truth_v=None):
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     plt.show()
-    return fig
