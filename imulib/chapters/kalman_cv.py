@@ -20,7 +20,7 @@ import pandas as pd
 from .. import datasets, kalman, models
 from ..integrate import trapezoid
 from .robot import nis_q
-from .verdicts import turning_points
+from .verdicts import turning_points, verdict_table
 
 __all__ = [
     "STATE",
@@ -364,21 +364,6 @@ def consistency_table(groups):
             }
         )
     return pd.DataFrame(rows).set_index("figures"), white_g
-
-
-def verdict_table(rows, counterpart):
-    """The Markdown table of the thesis's observations and their verdicts.
-
-    ``rows``: ``(figures, what the thesis reports, verdict, the deciding number)``;
-    ``counterpart``: figures → the real counterpart (``—`` where there is none).
-    """
-    head = (
-        "| thesis figures | what the thesis reports | verdict | the number that decides it "
-        "| real counterpart |\n|---|---|---|---|---|\n"
-    )
-    return head + "\n".join(
-        f"| {a} | {b} | {c} | {d} | {counterpart.get(a, '—')} |" for a, b, c, d in rows
-    )
 
 
 def gain_table(chains):

@@ -6,6 +6,8 @@ its figure and assert it.
 
 * :func:`turning_points` — local minima of a curve after which it rises by at least a threshold
   (a "turn"), with the rise and where it ends (chapter 3, Fig. 5.10).
+* :func:`verdict_table` — the Markdown table of the thesis's observations, their verdicts and
+  the numbers that decide them (chapters 3 and 4).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Turn", "turning_points"]
+__all__ = ["Turn", "turning_points", "verdict_table"]
 
 
 @dataclass(frozen=True)
@@ -84,3 +86,19 @@ def turning_points(y, threshold: float) -> list[Turn]:
         turns.append(Turn(i, float(y[i]), float(y[j] - y[i]), j, bool(below.size)))
         start = end if below.size else y.size
     return turns
+
+
+def verdict_table(rows, counterpart):
+    """The Markdown table of the thesis's observations and their verdicts.
+
+    ``rows``: ``(figures, what the thesis reports, verdict, the deciding number)``;
+    ``counterpart``: figures → the real counterpart (``—`` where there is none); a table of
+    chapter 3 or 4, displayed as Markdown.
+    """
+    head = (
+        "| thesis figures | what the thesis reports | verdict | the number that decides it "
+        "| real counterpart |\n|---|---|---|---|---|\n"
+    )
+    return head + "\n".join(
+        f"| {a} | {b} | {c} | {d} | {counterpart.get(a, '—')} |" for a, b, c, d in rows
+    )
