@@ -2,9 +2,10 @@
 
 The chapter's plumbing, so that its cells keep the error equations (eq. 3.3), the parameters and
 one call per figure: the demonstrations' independent random streams (:func:`demo_streams`), the
-spread of τ-averages (:func:`std_of_averages`), a time window of a record (:func:`time_window`)
-and the chapter's tables (:func:`noise_summary`, :func:`model_check`,
-:func:`calibration_table`). The figures are drawn by :mod:`imulib.chapters.error_model_plots`.
+spread of τ-averages (:func:`std_of_averages`) and the chapter's tables
+(:func:`noise_summary`, :func:`model_check`, :func:`calibration_table`);
+:func:`~imulib.chapters.common.time_window` is re-exported for its cells. The figures are
+drawn by :mod:`imulib.chapters.error_model_plots`.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pandas as pd
 from .. import sensors
 from ..units import DEG_PER_H, MICRO_G, MILLI_G, MILLIRAD, STANDARD_GRAVITY_MPS2
 from ..units import DEG_PER_S as DPS
+from .common import time_window
 
 __all__ = [
     "calibration_table",
@@ -71,11 +73,6 @@ def std_of_averages(x, window_samples):
     return np.array(
         [x[: x.size // m * m].reshape(-1, m).mean(axis=1).std(ddof=1) for m in window_samples]
     )
-
-
-def time_window(df, lo_s, hi_s):
-    """The rows of a log with ``lo_s ≤ t_s < hi_s`` (s)."""
-    return df[(df["t_s"] >= lo_s) & (df["t_s"] < hi_s)]
 
 
 def noise_summary(df, rate_hz):
