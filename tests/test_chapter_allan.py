@@ -124,13 +124,13 @@ def test_minimum_table_units_and_minimum():
     )
 
 
-def test_figures_are_written_under_their_names(tmp_path):
+def test_figures_draw_the_terms_and_the_clusters():
     coef = dict(
         Q=15 * MICRO_G, N=150 * MICRO_G, B=71 * MICRO_G, K=0.82 * MICRO_G, R=2.1e-3 * MICRO_G
     )
     terms = [(s, s, "?", 1.0, (0, 0)) for s in "QNBKR"]
-    ch5.plot_terms(np.logspace(-3, 6, 50), coef, terms, tmp_path, show=False)
-    ch5.plot_clusters(
-        _white(n=1000), RATE_HZ, (0.1, 0.4), 2.0, "z", "simulated", tmp_path, show=False
-    )
-    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["fig-4.3.png", "fig-4.4.png"]
+    fig = ch5.plot_terms(np.logspace(-3, 6, 50), coef, terms)
+    assert len(fig.axes[0].lines) == 6  # the sum and the five terms
+    fig = ch5.plot_clusters(_white(n=1000), RATE_HZ, (0.1, 0.4), 2.0, "z")
+    assert len(fig.axes) == 2  # one panel per cluster length
+    assert fig.axes[1].get_title().startswith("τ = 0.4 s: 5 clusters of m = 40 samples")

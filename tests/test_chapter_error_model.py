@@ -117,17 +117,14 @@ def test_calibration_table_truth_and_z_scores():
     assert np.nanmax(np.abs(table["z (multi)"])) < 4
 
 
-def test_figures_are_written_under_their_names(tmp_path):
+def test_figures_have_their_panels():
     t = np.arange(200) / 100.0
     a = np.sin(t)
-    ch2p.plot_bias(t, a, a + 0.3, 0.3, tmp_path, show=False)
-    ch2p.plot_scale_factor(t, a, 1.1 * a, 0.1, tmp_path, show=False)
+    assert len(ch2p.plot_bias(t, a, a + 0.3, 0.3).axes) == 2
+    fig = ch2p.plot_scale_factor(t, a, 1.1 * a, 0.1)
+    # The error panel shows output − input = S·a, in mg.
+    error_line = fig.axes[1].lines[0].get_ydata()
+    np.testing.assert_allclose(error_line, 0.1 * a / MILLI_G)
     gz = np.zeros(6000)
-    ch2p.plot_g_sensitivity(np.arange(6000) / 100, gz, np.zeros(60), 0.0, 0.1, tmp_path, show=False)
-    written = sorted(tmp_path.glob("*.png"))
-    assert [p.name for p in written] == [
-        "ch02-bias.png",
-        "ch02-g-sensitivity.png",
-        "ch02-scale-factor.png",
-    ]
-    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
+    fig = ch2p.plot_g_sensitivity(np.arange(6000) / 100, gz, np.zeros(60), 0.0, 0.1)
+    assert fig.axes[0].get_ylim() == pytest.approx((-0.75, 0.45))

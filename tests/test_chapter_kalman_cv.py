@@ -217,19 +217,24 @@ def test_summary_table_rms_against_a_known_truth():
     assert table["iterations"] == "300"
 
 
-def test_every_figure_is_written_under_its_name(tmp_path):
+def test_the_thesis_figures_panels_and_the_nees_figure():
     chain = _chain(n=300)
     model, x0, P0, X, Z = _model_data(steps=50, runs=20)
-    _, tests = cv.nees_table({"right": model}, X, Z, x0, P0)
-    cvp.plot_signal(chain, "position", "X", "5.9", figures_dir=tmp_path, show=False)
-    cvp.plot_error(chain, "velocity", "Y", "5.16", figures_dir=tmp_path, show=False)
-    cvp.plot_gain(chain, "velocity", "5.18", compare=model, figures_dir=tmp_path, show=False)
-    cvp.plot_nees(tests, 20, 1, tmp_path, show=False)
-    written = sorted(tmp_path.glob("*.png"))
-    assert [p.name for p in written] == [
-        "ch03-nees.png",
-        "fig-5.16.png",
-        "fig-5.18.png",
-        "fig-5.9.png",
+    (signal,) = cvp.signal_panels(chain, "position", "X")
+    assert [kw["label"] for _, _, kw in signal["lines"]] == [
+        "Kalman estimate",
+        "measurement (integrated acceleration)",
     ]
-    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in written)
+    np.testing.assert_array_equal(signal["lines"][1][1], chain["p"][:, 0])
+    truth = pd.DataFrame({"vy_mps": chain["v"][:, 1]})
+    panels = cvp.error_panels(chain, "velocity", "Y", truth)
+    assert len(panels) == 2 and panels[0]["yscale"] == "log"
+    sigma = 1e3 * chain["result"].std[:, 3]
+    assert panels[0]["ylim"][0] == pytest.approx(1e-3 * sigma.max())  # three decades below max σ
+    (gain,) = cvp.gain_panels(chain, "velocity", compare=model)
+    steady = kalman.steady_state(chain["model"]).K[1, 0]
+    assert gain["hlines"][0][0] == pytest.approx(steady)  # the DARE limit (kalman.steady_state)
+    assert len(gain["lines"]) == 3 and len(gain["hlines"]) == 2
+    _, tests = cv.nees_table({"right": model}, X, Z, x0, P0)
+    fig = cvp.plot_nees(tests, 20, 1)
+    assert len(fig.axes) == 1 and fig.axes[0].get_yscale() == "log"

@@ -57,6 +57,6 @@ def test_sensor_table_has_every_sensor_and_its_datasheet_values():
     assert row["noise"] == "150 µg/√Hz" and row["default"] == "±2 g"
 
 
-def test_recording_figure_is_written_with_the_panels_the_log_has(tmp_path):
-    ch1.plot_recording(_log(gyro=False), [(0.0, 10.0)], tmp_path, show=False)
-    assert [p.name for p in tmp_path.glob("*.png")] == ["ch01-real-recording.png"]
+def test_recording_figure_has_the_panels_the_log_has():
+    assert len(ch1.plot_recording(_log(gyro=False), [(0.0, 10.0)]).axes) == 1
+    assert len(ch1.plot_recording(_log(), [(0.0, 10.0)]).axes) == 2

@@ -70,7 +70,7 @@ def test_state_table_against_a_perfect_truth():
     assert "share of steps inside ±σ" not in ch4.state_table(res, names, measured, None, {}, 50.0)
 
 
-def test_bias_drift_table_residual_bias_and_crossover_time(tmp_path):
+def test_bias_drift_table_residual_bias_and_crossover_time():
     model, x0, P0, X, Z = _draws(steps=500)
     a_true = X[:, [2, 5]]
     t_s = np.arange(500) * DT
@@ -79,9 +79,9 @@ def test_bias_drift_table_residual_bias_and_crossover_time(tmp_path):
     truth = pd.DataFrame({"vx_mps": X[:, 1], "x_m": X[:, 0]})
     res = runs["none"]
     N = 1e-3  # m/s²/√Hz
-    table = ch4.plot_bias_drift(
+    fig, table = ch4.plot_bias_drift(
         t_s, DT, runs, corrected, a_true, truth, (res.std[:, 1], res.std[:, 0]),
-        {"none": "raw", "lead-in": "lead-in"}, N, "test", tmp_path, show=False,
+        {"none": "raw", "lead-in": "lead-in"}, N, "test",
     )  # fmt: skip
     assert table.loc["raw", "residual bias δb [µg]"] == pytest.approx(
         1e-2 / MILLI_G * 1e3, abs=1e-4
@@ -89,41 +89,25 @@ def test_bias_drift_table_residual_bias_and_crossover_time(tmp_path):
     # t* = 4N²/(3δb²): where δb·t²/2 outgrows the position noise N·t^1.5/√3.
     assert table.loc["lead-in", "t* position [s]"] == pytest.approx(round(4 * N**2 / (3 * 1e-8), 4))
     assert table.loc["raw", "δb·T²/2 [m]"] == pytest.approx(round(1e-2 * t_s[-1] ** 2 / 2, 4))
-    assert (tmp_path / "ch04-bias.png").is_file()
+    assert len(fig.axes) == 2
 
 
-def test_error_figure_and_growth_are_written_under_their_names(tmp_path):
+def test_error_figure_and_growth():
     model, x0, P0, X, Z = _draws(steps=300)
     res = kalman.run(model, Z, x0=x0, P0=P0)
     labels = ("position X", "m", "mm", 1e3)
-    ch4.plot_error_figure(
-        "5.29",
-        res.x[:, 0],
-        res.std[:, 0],
-        X[:, 0],
-        None,
-        50.0,
-        labels,
-        "d",
-        "simulated",
-        tmp_path,
-        show=False,
+    fig = ch4.plot_error_figure(
+        "5.29", res.x[:, 0], res.std[:, 0], X[:, 0], None, 50.0, labels, "d"
     )
+    assert fig.axes[0].get_title().startswith("Fig. 5.29")  # the thesis caption (FIGURES.csv)
     one = models.constant_acceleration(DT, 1e-4, 1e-4, axes=1)
     long = kalman.run(one, np.zeros(300), x0=np.zeros(3), P0=np.diag([0.0, 0.0, 1.0]))
     t = np.arange(1, 301) * DT
-    laws = {"x": t**3, "vx": t}
     exps = {"x": 3.0, "vx": 1.0, "ax": 0.0}
-    ch4.plot_growth(
-        t,
-        long.std**2,
-        long.K[:, :, 0],
-        kalman.steady_state(one),
-        10,
-        laws,
-        exps,
-        one.state_names,
-        tmp_path,
-        show=False,
+    steady = kalman.steady_state(one)
+    fig = ch4.plot_growth(
+        t, long.std**2, long.K[:, :, 0], steady, 10, {"x": t**3, "vx": t}, exps, one.state_names
     )
-    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["ch04-growth.png", "fig-5.29.png"]
+    assert [ln.get_label() for ln in fig.axes[0].lines][:1] == [
+        "P[x,x]: position, m², fitted ∝ t^3.000"
+    ]

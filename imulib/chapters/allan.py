@@ -5,8 +5,9 @@ one call per figure: the stand-in's closed-form σ(τ) (:func:`standin_model_ade
 (:func:`estimator_table`, :func:`terms_table`, :func:`last_octaves_table`,
 :func:`held_samples_table`, :func:`decimation_table`, :func:`minimum_table`) and the figures
 (:func:`plot_clusters`, :func:`plot_terms`, :func:`plot_adev`, :func:`plot_galaxy`,
-:func:`plot_short_records`, :func:`plot_knob`). σ in the unit of the record (m/s² or rad/s);
-tables and axes in µg or °/h.
+:func:`plot_short_records`, :func:`plot_knob`), each returning its figure laid out for the cell
+to save under its name. σ in the unit of the record (m/s² or rad/s); tables and axes in µg or
+°/h.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .. import allan, plotting
+from .. import allan
 from ..units import DEG_PER_H, MILLI_G
 from ..units import MICRO_G as UG
 from ..units import STANDARD_GRAVITY_MPS2 as g0
@@ -290,9 +291,7 @@ def minimum_table(results, terms):
     return pd.DataFrame(rows).set_index("channel")
 
 
-def plot_clusters(
-    x, rate_hz, cluster_taus_s, window_s, axis, provenance, figures_dir=None, show=True
-):
+def plot_clusters(x, rate_hz, cluster_taus_s, window_s, axis):
     """Thesis Fig. 4.3: the first ``window_s`` of a record cut into clusters of each τ.
 
     ``x``: the record, m/s² (drawn minus its mean over the window, mg); ``cluster_taus_s``: the
@@ -335,10 +334,11 @@ def plot_clusters(
         "Fig. 4.3 — Allan variance time clusters (Allan Varyans Zaman Kümelerinin Gösterimi)",
         fontsize=10,
     )
-    plotting.finish(fig, "fig-4.3", figures_dir, provenance, show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_terms(tau_s, coef, terms, figures_dir=None, show=True):
+def plot_terms(tau_s, coef, terms):
     """Thesis Fig. 4.4: the closed-form Allan deviation, the five terms and their slopes.
 
     ``coef``: the coefficients Q, N, B, K, R (SI, :func:`imulib.allan.theoretical_adev`);
@@ -370,12 +370,11 @@ def plot_terms(tau_s, coef, terms, figures_dir=None, show=True):
         "illustrative coefficients",
         fontsize=10,
     )
-    plotting.finish(fig, "fig-4.4", figures_dir, "theory", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_adev(
-    results, axis, n_datasheet, model_adev, title, provenance, figures_dir=None, show=True
-):
+def plot_adev(results, axis, n_datasheet, model_adev, title):
     """Thesis Fig. 4.5: the computed Allan deviation of x, y and z with their 68 % intervals.
 
     ``results``: axis → :class:`~imulib.allan.AllanDeviation` (m/s²); ``n_datasheet`` the
@@ -402,10 +401,11 @@ def plot_adev(
     ax.set_ylabel("Allan deviation σ(τ) [µg]")
     ax.legend(fontsize=8, loc="lower left")
     ax.set_title(title, fontsize=10)
-    plotting.finish(fig, "fig-4.5", figures_dir, provenance, show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_galaxy(record, results, terms, rate_hz, tau_marked_s, figures_dir=None, show=True):
+def plot_galaxy(record, results, terms, rate_hz, tau_marked_s):
     """``ch05-galaxy-s5``: the long real record's Allan deviations, minima, and 30 s of raw a_z.
 
     ``results`` and ``terms``: channel → result and noise terms (``a*_mps2``, ``g*_rads``);
@@ -447,20 +447,11 @@ def plot_galaxy(record, results, terms, rate_hz, tau_marked_s, figures_dir=None,
         "intervals; □ = minimum",
         fontsize=10,
     )
-    plotting.finish(fig, "ch05-galaxy-s5", figures_dir, "real", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_short_records(
-    short,
-    n_datasheet,
-    short_title,
-    moving,
-    static,
-    moving_title,
-    static_label,
-    figures_dir=None,
-    show=True,
-):
+def plot_short_records(short, n_datasheet, short_title, moving, static, moving_title, static_label):
     """``ch05-short-records``: Allan curves that say little — a short still record, a moving one.
 
     ``short``: axis → result of the short real record (``n_datasheet`` its datasheet N,
@@ -490,7 +481,8 @@ def plot_short_records(
         "Where an Allan curve says little: a short still record, and a moving one (68 % intervals)",
         fontsize=10,
     )
-    plotting.finish(fig, "ch05-short-records", figures_dir, "real+simulated", show)
+    fig.tight_layout()
+    return fig
 
 
 def plot_knob(res, keep, label, axis, n_fit):

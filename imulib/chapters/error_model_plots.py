@@ -1,8 +1,9 @@
 """Chapter 2's figures: thesis Fig. 3.3 and one ``ch02-*`` figure per error type and record.
 
-One function per figure, each drawing what the chapter's cells simulated or measured and saving
-it with :func:`imulib.plotting.finish` (``figures_dir`` and ``show`` as there). Inputs in SI
-(m/s², rad/s, s) unless a parameter says otherwise; the axes show mg, µg, g, °/s or LSB.
+One function per figure: it draws what the chapter's cells simulated or measured and returns
+the figure, laid out; the cell saves it under its name (:func:`imulib.plotting.save_figure`,
+so that the figure map finds it). Inputs in SI (m/s², rad/s, s) unless a parameter says
+otherwise; the axes show mg, µg, g, °/s or LSB.
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .. import plotting
 from ..units import MICRO_G as UG
 from ..units import MILLI_G as MG
 from ..units import MILLIRAD, PPM
@@ -35,9 +35,7 @@ __all__ = [
 ]
 
 
-def plot_scale_factor_line(
-    ramp_g, output_g, scale_factor, stand_in_scale_factors, figures_dir=None, show=True
-):
+def plot_scale_factor_line(ramp_g, output_g, scale_factor, stand_in_scale_factors):
     """Thesis Fig. 3.3: output against input with a scale-factor error S (slope 1 + S).
 
     Parameters
@@ -81,10 +79,11 @@ def plot_scale_factor_line(
     ax2.set_title("the stand-in's scale-factor errors")
     ax2.legend(fontsize=8)
     fig.suptitle("Fig. 3.3 — Scale-factor error (Orantı katsayısı hatası)")
-    plotting.finish(fig, "fig-3.3", figures_dir, "demonstration+simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_bias(t, a_true, output, b_x, figures_dir=None, show=True):
+def plot_bias(t, a_true, output, b_x):
     """``ch02-bias``: a 0.1 g sine read with a bias (x axis; time and output against input).
 
     ``a_true``, ``output``: the x acceleration and its reading, m/s²; ``b_x`` the bias, m/s².
@@ -108,10 +107,11 @@ def plot_bias(t, a_true, output, b_x, figures_dir=None, show=True):
     ax2.set_title("output vs input: a parallel shift")
     ax2.legend(fontsize=8)
     fig.suptitle("Bias (sabit kayma hatası)")
-    plotting.finish(fig, "ch02-bias", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_scale_factor(t, a_true, output, scale_factor, figures_dir=None, show=True):
+def plot_scale_factor(t, a_true, output, scale_factor):
     """``ch02-scale-factor``: a 1 g sine read with a scale-factor error; the error is S·a.
 
     ``a_true``, ``output``: the x acceleration and its reading, m/s²; ``scale_factor`` S.
@@ -130,12 +130,11 @@ def plot_scale_factor(t, a_true, output, scale_factor, figures_dir=None, show=Tr
     ax2.set_ylim(-1.3 * scale_factor * 1e3, 1.75 * scale_factor * 1e3)
     ax2.legend(loc="upper center", fontsize=8, ncol=2)
     fig.suptitle("Scale-factor error (orantı katsayısı hatası): the error follows the signal")
-    plotting.finish(fig, "ch02-scale-factor", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_misalignment(
-    t, a_true, output, misalignment_rad, misalignment_mrad, figures_dir=None, show=True
-):
+def plot_misalignment(t, a_true, output, misalignment_rad, misalignment_mrad):
     """``ch02-misalignment``: an x input leaks into y and z by the misalignments M_yx, M_zx.
 
     ``a_true``: the x acceleration, m/s²; ``output`` (N, 3) the readings, m/s²;
@@ -159,13 +158,13 @@ def plot_misalignment(
     ax2.set_ylim(-1.6 * misalignment_mrad, 2.4 * misalignment_mrad)
     ax2.legend(loc="upper center", fontsize=8, ncol=3)
     fig.suptitle("Misalignment (eksenel kaçıklık hatası): the x input leaks into y and z")
-    plotting.finish(fig, "ch02-misalignment", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
 def plot_bias_instability(
-    t, realisations, sigma, corr_time_s, taus_s, spread, tau_grid, theory_white, theory_gm,
-    figures_dir=None, show=True,
-):  # fmt: skip
+    t, realisations, sigma, corr_time_s, taus_s, spread, tau_grid, theory_white, theory_gm
+):
     """``ch02-bias-instability``: Gauss–Markov bias realisations, and averaging a sensor at rest.
 
     Parameters
@@ -212,10 +211,11 @@ def plot_bias_instability(
     ax2.set_title("a sensor at rest: averaging longer")
     ax2.legend(fontsize=7, loc="lower left")
     fig.suptitle("Bias instability (sabit kayma kararsızlığı) as a Gauss–Markov process")
-    plotting.finish(fig, "ch02-bias-instability", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_scale_instability(t, delta_s, sigma_s, error, figures_dir=None, show=True):
+def plot_scale_instability(t, delta_s, sigma_s, error):
     """``ch02-scale-instability``: a wandering scale factor δS and the error it gives on 1 g.
 
     ``delta_s``: δS(t) (1); ``sigma_s`` its σ; ``error``: output − input on a 1 g sine, m/s².
@@ -232,21 +232,11 @@ def plot_scale_instability(t, delta_s, sigma_s, error, figures_dir=None, show=Tr
     ax2.set_ylabel("error [µg]")
     ax2.legend(loc="upper right", fontsize=8, ncol=2)
     fig.suptitle("Scale-factor instability (orantı katsayısı kararsızlığı): a wandering gain")
-    plotting.finish(fig, "ch02-scale-instability", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_random_noise(
-    t5,
-    w5,
-    means_1s,
-    sigma_sample,
-    noise_density,
-    rate_hz,
-    t_vrw,
-    v_runs,
-    figures_dir=None,
-    show=True,
-):
+def plot_random_noise(t5, w5, means_1s, sigma_sample, noise_density, rate_hz, t_vrw, v_runs):
     """``ch02-random-noise``: white noise (samples, 1 s means, ±N√f_s) and its random walk.
 
     Parameters
@@ -287,10 +277,11 @@ def plot_random_noise(
     fig.suptitle(
         "Random noise (rasgele gürültü): white acceleration noise and velocity random walk"
     )
-    plotting.finish(fig, "ch02-random-noise", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_quantization_saturation(ramp, sat, lsb, figures_dir=None, show=True):
+def plot_quantization_saturation(ramp, sat, lsb):
     """``ch02-quantization-saturation``: the ADC's rounding and clipping.
 
     Parameters
@@ -332,10 +323,11 @@ def plot_quantization_saturation(ramp, sat, lsb, figures_dir=None, show=True):
     axes[2].set_ylim(-2.8, 4.2)
     axes[2].legend(fontsize=7, loc="upper center", ncol=2)
     fig.suptitle("Quantization and saturation: the ADC's errors")
-    plotting.finish(fig, "ch02-quantization-saturation", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_g_sensitivity(t, gz_dps, gz_1s, b_z, d_dps_per_g, figures_dir=None, show=True):
+def plot_g_sensitivity(t, gz_dps, gz_1s, b_z, d_dps_per_g):
     """``ch02-g-sensitivity``: a gyro at rest turned over after 30 s: its bias moves by 2·D·g.
 
     ``gz_dps``: the z rate, °/s (``gz_1s`` its 1 s means); ``b_z`` the bias, °/s; ``d_dps_per_g``
@@ -355,12 +347,11 @@ def plot_g_sensitivity(t, gz_dps, gz_1s, b_z, d_dps_per_g, figures_dir=None, sho
     ax.set_ylabel("ω_z output [°/s] (true rate 0)")
     ax.legend(loc="lower left", fontsize=8, ncol=3)
     ax.set_title("Gyro g-sensitivity (eq. 3.5): turning a gyro over changes its bias")
-    plotting.finish(fig, "ch02-g-sensitivity", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_static_record(
-    head, z, lsb, rate_hz, minutes, source, provenance, figures_dir=None, show=True
-):
+def plot_static_record(head, z, lsb, rate_hz, minutes, source):
     """``ch02-static-standin``: the first minutes of a static record, and a_z in 1-LSB bins.
 
     Parameters
@@ -370,7 +361,7 @@ def plot_static_record(
     z : numpy.ndarray
         All of a_z, m/s²; ``lsb`` 1 LSB, m/s²; ``rate_hz`` the record's rate.
     source : str
-        The record's name (title); ``provenance`` its corner stamp.
+        The record's name (title).
     """
     fig, axes = plt.subplot_mosaic(
         [["x", "h"], ["y", "h"], ["z", "h"]],
@@ -402,10 +393,11 @@ def plot_static_record(
     axes["h"].set_title(f"all {z.size:,} samples, σ = {spread:.1f} LSB")
     axes["h"].legend(fontsize=8, loc="upper left")
     fig.suptitle(f"The static record at rest: {source}")
-    plotting.finish(fig, "ch02-static-standin", figures_dir, provenance, show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_moving_standin(t, a_meas, a_known, truth, rate_hz, name, figures_dir=None, show=True):
+def plot_moving_standin(t, a_meas, a_known, truth, rate_hz, name):
     """``ch02-moving-standin``: the moving stand-in's x and y output, and with T⁻¹(ã − b).
 
     ``a_meas``, ``a_known``: (N, 3) the output and the output with the known deterministic
@@ -428,10 +420,11 @@ def plot_moving_standin(t, a_meas, a_known, truth, rate_hz, name, figures_dir=No
     axes[0, 0].legend(fontsize=8, loc="center right")
     axes[1, 0].legend(fontsize=7, loc="lower right", ncol=2)
     fig.suptitle(f"{name}: the pushes are 2 mg, the deterministic errors tens of mg")
-    plotting.finish(fig, "ch02-moving-standin", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_drift(t, raw, cal, b_eff, sigma_p_white, sigma_p_bias, figures_dir=None, show=True):
+def plot_drift(t, raw, cal, b_eff, sigma_p_white, sigma_p_bias):
     """``ch02-drift``: a biased accelerometer at rest, integrated, before and after calibration.
 
     ``raw``, ``cal``: ``(v, p)`` integrated from the raw and the calibrated x axis (m/s, m);
@@ -464,10 +457,11 @@ def plot_drift(t, raw, cal, b_eff, sigma_p_white, sigma_p_bias, figures_dir=None
         "A biased accelerometer at rest, integrated: drift ∝ t (velocity) and t² (position), "
         "before and after calibration"
     )
-    plotting.finish(fig, "ch02-drift", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_kalman_bias(t, measured, kf_raw, kf_cal, b_eff, figures_dir=None, show=True):
+def plot_kalman_bias(t, measured, kf_raw, kf_cal, b_eff):
     """``ch02-kalman-bias``: the Wiener-model filter at rest: the bias passes straight through.
 
     ``measured``: the raw x axis, m/s²; ``kf_raw``, ``kf_cal``: the filter's results
@@ -495,10 +489,11 @@ def plot_kalman_bias(t, measured, kf_raw, kf_cal, b_eff, figures_dir=None, show=
         "Wiener-model Kalman filter on a biased accelerometer at rest: "
         "the bias passes straight through"
     )
-    plotting.finish(fig, "ch02-kalman-bias", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_real_calibration(real, windows, b_x, s_x, figures_dir=None, show=True):
+def plot_real_calibration(real, windows, b_x, s_x):
     """``ch02-real-calibration``: a real x axis up, then down; its two means give b_x and S_x.
 
     ``windows``: ``[((lo_s, hi_s), f, name), …]``, the still windows and their mean a_x (m/s²);
@@ -519,4 +514,5 @@ def plot_real_calibration(real, windows, b_x, s_x, figures_dir=None, show=True):
     ax.legend(loc="center left", fontsize=8)
     title = f"x up, then x down: b_x = {b_x / MG:+.1f} mg, S_x = {s_x:+.2%} (shaded: still windows)"
     ax.set_title(title)
-    plotting.finish(fig, "ch02-real-calibration", figures_dir, "real", show)
+    fig.tight_layout()
+    return fig

@@ -1,9 +1,10 @@
 """Chapter 3's figures: thesis Figs. 4.2 and 5.1–5.28 and the chapter's own ``ch03-*`` figures.
 
-One function per figure, each drawing what :mod:`imulib.chapters.kalman_cv` computed (chains,
-sweeps, NEES tests) and saving it with :func:`imulib.plotting.finish` or
-:func:`imulib.plotting.thesis_figure` (``figures_dir`` and ``show`` as there). The figures'
-numbers and captions are those of ``figures/FIGURES.csv``.
+One function per figure. The thesis's Figs. 5.1–5.28 are stacked panels
+(:func:`signal_panels`, :func:`error_panels`, :func:`gain_panels`) that the chapter's cells
+draw with :func:`imulib.plotting.thesis_figure`; every other function draws what
+:mod:`imulib.chapters.kalman_cv` computed and returns the figure, laid out, which the cell
+saves under its name (:func:`imulib.plotting.save_figure`: so the figure map finds it).
 """
 
 from __future__ import annotations
@@ -11,13 +12,18 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import kalman, plotting
+from .. import kalman
 from .kalman_cv import STATE, TRUTH_COLUMN, UNIT, measured
 
+#: The x axis of the gain figures (:func:`gain_panels`), for :func:`imulib.plotting.thesis_figure`.
+GAIN_AXIS = dict(xscale="log", xlabel="iteration (log scale)")
+
 __all__ = [
+    "GAIN_AXIS",
+    "error_panels",
+    "gain_panels",
+    "signal_panels",
     "plot_bias_removal",
-    "plot_error",
-    "plot_gain",
     "plot_gaussians",
     "plot_knob",
     "plot_nees",
@@ -25,24 +31,15 @@ __all__ = [
     "plot_q_form",
     "plot_real_still",
     "plot_robot_translation",
-    "plot_signal",
     "plot_tuning",
 ]
 
 
-def plot_signal(
-    chain,
-    quantity,
-    axis,
-    number,
-    truth=None,
-    provenance="simulated",
-    detail=None,
-    marks=(),
-    figures_dir=None,
-    show=True,
-):
+def signal_panels(chain, quantity, axis, truth=None, marks=()):
     """Thesis Figs. 5.1–5.12 and 5.19–5.22: measurement, estimate and (stand-ins) truth.
+
+    The panels for :func:`imulib.plotting.thesis_figure` (the chapter's cell draws and saves
+    the figure under its thesis number).
 
     Parameters
     ----------
@@ -50,12 +47,8 @@ def plot_signal(
         From :func:`~imulib.chapters.kalman_cv.cv_chain`.
     quantity, axis : str
         ``"position"`` or ``"velocity"``; ``"X"`` or ``"Y"``.
-    number : str
-        Thesis figure number (file ``fig-<number>.png``).
     truth : pandas.DataFrame, optional
         The stand-in's truth (:data:`TRUTH_COLUMN`).
-    provenance, detail, figures_dir, show
-        As in :func:`imulib.plotting.thesis_figure`.
     marks : sequence of (k, y, kwargs)
         Extra lines marking what a verdict rests on (:func:`~imulib.chapters.kalman_cv.marks_for`).
     """
@@ -74,33 +67,17 @@ def plot_signal(
         lines.append((k, column, dict(color="k", lw=0.9, label="truth")))
     lines += list(marks)
     label, unit = UNIT[quantity]
-    plotting.thesis_figure(
-        number,
-        [dict(lines=lines, ylabel=f"{axis} {label} [{unit}]")],
-        provenance=provenance,
-        figures_dir=figures_dir,
-        detail=detail,
-        show=show,
-    )
+    return [dict(lines=lines, ylabel=f"{axis} {label} [{unit}]")]
 
 
-def plot_error(
-    chain,
-    quantity,
-    axis,
-    number,
-    truth=None,
-    provenance="simulated",
-    detail=None,
-    figures_dir=None,
-    show=True,
-):
+def error_panels(chain, quantity, axis, truth=None):
     """Thesis Figs. 5.13–5.16 and 5.23–5.26: |error| against the filter's σ, log axis.
 
     In mm or mm/s: a ±σ band of a fraction of a mm around an error of nanometres is invisible
     on a linear axis in m. One panel for the thesis's error (estimate − measurement), one more
     against the truth where there is one; the y axis starts three decades below the largest σ.
-    Arguments as in :func:`plot_signal`.
+    Arguments as in :func:`signal_panels`; returns the panels for
+    :func:`imulib.plotting.thesis_figure`.
     """
     i = STATE[(quantity, axis)]
     k = np.arange(1, len(chain["t"]) + 1)
@@ -144,22 +121,14 @@ def plot_error(
                 legend=legend,
             )
         )
-    plotting.thesis_figure(
-        number, panels, provenance=provenance, figures_dir=figures_dir, detail=detail, show=show
-    )
+    return panels
 
 
-def plot_gain(
-    chain,
-    quantity,
-    number,
-    provenance="simulated",
-    detail=None,
-    compare=None,
-    figures_dir=None,
-    show=True,
-):
+def gain_panels(chain, quantity, compare=None):
     """Thesis Figs. 5.17–5.18 and 5.27–5.28: the gains (X and Y), their DARE limit, a comparison.
+
+    The panel for :func:`imulib.plotting.thesis_figure`, drawn on a log iteration axis
+    (``xscale="log"``, :data:`GAIN_AXIS`).
 
     Parameters
     ----------
@@ -167,13 +136,9 @@ def plot_gain(
         From :func:`~imulib.chapters.kalman_cv.cv_chain`, with ``q`` (m²/s³).
     quantity : {"position", "velocity"}
         The position gain (s) or the velocity gain (1) of the x and y velocity measurements.
-    number : str
-        Thesis figure number.
     compare : imulib.models.StateSpaceModel, optional
         Another model 1 (a q with the thesis's "very small" gains) run on the same
         measurements, drawn with its DARE limit (:func:`imulib.kalman.steady_state`).
-    provenance, detail, figures_dir, show
-        As in :func:`imulib.plotting.thesis_figure`.
     """
     k = np.arange(1, len(chain["t"]) + 1)
     K = chain["result"].K
@@ -208,19 +173,10 @@ def plot_gain(
     panel = dict(
         lines=lines, ylabel=f"{quantity} gain [{units}]", hlines=hlines, legend=dict(fontsize=7.5)
     )
-    plotting.thesis_figure(
-        number,
-        [panel],
-        provenance=provenance,
-        figures_dir=figures_dir,
-        detail=detail,
-        xscale="log",
-        xlabel="iteration (log scale)",
-        show=show,
-    )
+    return [panel]
 
 
-def plot_gaussians(x_grid, pdf, printed, scipy_norm_cdf, figures_dir=None, show=True):
+def plot_gaussians(x_grid, pdf, printed, scipy_norm_cdf):
     """Thesis Fig. 4.2: the Gaussian density (eq. 4.7 corrected and as printed), ±nσ shares.
 
     ``pdf(x, mu, sigma)`` and ``printed(x, mu, sigma)`` are the chapter's two forms of eq. 4.7;
@@ -247,10 +203,11 @@ def plot_gaussians(x_grid, pdf, printed, scipy_norm_cdf, figures_dir=None, show=
     ax.set_ylabel("probability density f(x)")
     ax.set_title("Fig. 4.2 — Gaussian distribution (closed form)\n(«Gauss Dağılım Grafiği»)")
     ax.legend(loc="upper right", fontsize=8)
-    plotting.finish(fig, "fig-4.2", figures_dir, "theory", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_bias_removal(t, velocities, truth, run, window_s, figures_dir=None, show=True):
+def plot_bias_removal(t, velocities, truth, run, window_s):
     """``ch03-bias-removal``: the integrated x acceleration with three ways of handling the bias.
 
     Parameters
@@ -291,12 +248,11 @@ def plot_bias_removal(t, velocities, truth, run, window_s, figures_dir=None, sho
         ax.set_xlabel("time [s]")
         ax.legend(fontsize=8)
     fig.suptitle(f"{run}: integrated x acceleration, three ways of handling the bias")
-    plotting.finish(fig, "ch03-bias-removal", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_robot_translation(
-    robot, res, v_meas, p_meas, dataset, end_s, q, figures_dir=None, show=True
-):
+def plot_robot_translation(robot, res, v_meas, p_meas, dataset, end_s, q):
     """``ch03-robot-translation``: model 1 on the robot's pure translation, against its truth.
 
     Per axis (y, z): position and velocity (estimate, integrated measurement, truth), their
@@ -358,20 +314,12 @@ def plot_robot_translation(
         f"integrated acceleration), q = {q:.2g} (NIS = 2)",
         fontsize=10,
     )
-    plotting.finish(fig, "ch03-robot-translation", figures_dir, "real", show)
+    fig.tight_layout()
+    return fig
 
 
 def plot_p_diagonals(
-    t,
-    P_diag,
-    pv_diag,
-    growth_per_step,
-    var_v_dare,
-    q_form,
-    position_noise_m,
-    name,
-    figures_dir=None,
-    show=True,
+    t, P_diag, pv_diag, growth_per_step, var_v_dare, q_form, position_noise_m, name
 ):
     """``ch03-observability``: the computed P diagonals of model 1 on a log–log axis.
 
@@ -407,10 +355,11 @@ def plot_p_diagonals(
     ax.set_ylabel("posterior variance [m² or (m/s)²]")
     ax.set_title(f"Computed P diagonals, model 1 over {n} steps ({name})", fontsize=10)
     ax.legend(fontsize=7.5, loc="upper left")
-    plotting.finish(fig, "ch03-observability", figures_dir, "theory", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_q_form(z, forms, truth_v, q_forms, q, run, figures_dir=None, show=True):
+def plot_q_form(z, forms, truth_v, q_forms, q, run):
     """``ch03-q-form``: the first push and the gains with either Q and the same number q.
 
     ``z``: the velocity measurements (m/s); ``forms``: ``{q_form: (model, result)}``;
@@ -439,10 +388,11 @@ def plot_q_form(z, forms, truth_v, q_forms, q, run, figures_dir=None, show=True)
     fig.suptitle(
         f"{run}: the printed (continuous) Q and the named (discrete) Q with the same number q"
     )
-    plotting.finish(fig, "ch03-q-form", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run, figures_dir=None, show=True):
+def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run):
     """``ch03-tuning``: the NIS and the velocity error against Q_vv/R.
 
     ``sweep``: from :func:`~imulib.chapters.kalman_cv.nis_sweep`.
@@ -492,10 +442,11 @@ def plot_tuning(sweep, qvv_over_r, n_monte_carlo, run, figures_dir=None, show=Tr
     axes[1, 0].text(0.03, 0.45, "R > Q", transform=axes[1, 0].transAxes, fontsize=9)
     axes[1, 0].text(0.85, 0.45, "Q > R", transform=axes[1, 0].transAxes, fontsize=9)
     fig.suptitle("Sweeping q at fixed r (dotted: the NIS-accepted q of the figures); shaded: R > Q")
-    plotting.finish(fig, "ch03-tuning", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_nees(tests, n_monte_carlo, seed, figures_dir=None, show=True):
+def plot_nees(tests, n_monte_carlo, seed):
     """``ch03-nees``: the mean NEES per step of each filter, and its 95 % bounds.
 
     ``tests``: from :func:`~imulib.chapters.kalman_cv.nees_table`.
@@ -513,10 +464,11 @@ def plot_nees(tests, n_monte_carlo, seed, figures_dir=None, show=True):
         fontsize=10,
     )
     ax.legend(fontsize=8, ncol=2)
-    plotting.finish(fig, "ch03-nees", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_real_still(t, chains, dt_s, start_s, dataset, q, figures_dir=None, show=True):
+def plot_real_still(t, chains, dt_s, start_s, dataset, q):
     """``ch03-real-still``: |velocity| of a still real record, integrated and filtered.
 
     Parameters
@@ -555,7 +507,8 @@ def plot_real_still(t, chains, dt_s, start_s, dataset, q, figures_dir=None, show
         f"{dataset} (real), still: integrated horizontal acceleration and the CV filter "
         f"(q = {q:.2g})"
     )
-    plotting.finish(fig, "ch03-real-still", figures_dir, "real", show)
+    fig.tight_layout()
+    return fig
 
 
 def plot_knob(t, chain, title, truth_v=None):

@@ -1,7 +1,8 @@
 """Chapter 1 (thesis §2–§3.1): the sensor, its registers and a first real recording.
 
 The chapter's table of the sensor registry (:func:`sensor_table`), the figure of a recording
-(:func:`plot_recording`) and the physical checks of its still windows (:func:`still_checks`).
+(:func:`plot_recording`, returned for the cell to save) and the physical checks of its still
+windows (:func:`still_checks`).
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .. import plotting
 from ..units import STANDARD_GRAVITY_MPS2 as g0
 from .common import time_window
 
@@ -47,11 +47,11 @@ def sensor_table(specs):
     return pd.DataFrame(rows).set_index("sensor")
 
 
-def plot_recording(log, windows, figures_dir=None, show=True):
+def plot_recording(log, windows):
     """``ch01-real-recording``: acceleration (g), rate (°/s) and field (µT) of a log over time.
 
     One panel per sensor the log has; ``windows``: the still windows ``(lo_s, hi_s)``, shaded.
-    The corner stamp is the log's ``attrs["kind"]`` (real unless it says simulated).
+    Returns the figure, laid out (the chapter's cell saves it).
     """
     panels = [
         ("a", "mps2", 1 / g0, "acceleration [g]"),
@@ -75,8 +75,8 @@ def plot_recording(log, windows, figures_dir=None, show=True):
     axes[0].set_title(
         "MinIMU-9 v5 recording: still, rotated, still upside down (shaded: still windows)"
     )
-    provenance = "real" if log.attrs.get("kind", "real") == "real" else "simulated"
-    plotting.finish(fig, "ch01-real-recording", figures_dir, provenance, show)
+    fig.tight_layout()
+    return fig
 
 
 def still_checks(log, windows):

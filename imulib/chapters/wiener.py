@@ -6,7 +6,8 @@ recursion by hand and one call per figure: the tuning scan over q (:func:`tuning
 tables (:func:`matrix_table`, :func:`state_table`) and the figures (:func:`plot_error_figure`
 for thesis Figs. 5.29–5.32, :func:`plot_growth`, :func:`plot_bias_drift`,
 :func:`plot_position_aided`, :func:`plot_consistency`, :func:`plot_real_still`,
-:func:`plot_robot_errors`). The state of one axis is ``[x, vx, ax]`` (m, m/s, m/s²), of two
+:func:`plot_robot_errors`, each returning its figure laid out for the cell to save under its
+name). The state of one axis is ``[x, vx, ax]`` (m, m/s, m/s²), of two
 axes ``[x, vx, ax, y, vy, ay]``.
 """
 
@@ -101,19 +102,7 @@ def state_table(result, state_names, measured, truth, true_columns, rate_hz):
     return pd.DataFrame(rows).set_index("state").round(4)
 
 
-def plot_error_figure(
-    number,
-    estimate,
-    sd,
-    measured,
-    truth,
-    rate_hz,
-    labels,
-    title_detail,
-    provenance,
-    figures_dir=None,
-    show=True,
-):
+def plot_error_figure(number, estimate, sd, measured, truth, rate_hz, labels, title_detail):
     """Thesis Figs. 5.29–5.32: one estimate's error and the filter's ±σ band.
 
     Parameters
@@ -165,12 +154,11 @@ def plot_error_figure(
     inset.set_title(f"estimate − integrated measurement [{inset_unit}]", fontsize=7)
     inset.tick_params(labelsize=6)
     ax.set_title(plotting.thesis_title(number, title_detail), fontsize=9)
-    plotting.finish(fig, f"fig-{number}", figures_dir, provenance, show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_growth(
-    t, var, gains, steady, converged_at, laws, exponents, state_names, figures_dir=None, show=True
-):
+def plot_growth(t, var, gains, steady, converged_at, laws, exponents, state_names):
     """``ch04-growth``: the variances of one axis grow as the laws say, while the gains converge.
 
     Parameters
@@ -229,23 +217,11 @@ def plot_growth(
     ax2.set_ylim(1e-4, 2)
     ax2.legend(fontsize=7, loc="center right")
     ax2.set_title("…while every gain converges (dashed: kalman.steady_state)", fontsize=9)
-    plotting.finish(fig, "ch04-growth", figures_dir, "theory", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_bias_drift(
-    t_s,
-    dt,
-    runs,
-    corrected,
-    a_true,
-    truth,
-    sd,
-    labels,
-    n_vrw,
-    run_name,
-    figures_dir=None,
-    show=True,
-):
+def plot_bias_drift(t_s, dt, runs, corrected, a_true, truth, sd, labels, n_vrw, run_name):
     """``ch04-bias``: random growth (the filter's σ) against bias-driven drift, x axis.
 
     Parameters
@@ -319,22 +295,12 @@ def plot_bias_drift(
         "Wiener filter, x axis",
         fontsize=10,
     )
-    plotting.finish(fig, "ch04-bias", figures_dir, "simulated", show)
-    return pd.DataFrame(rows).set_index("bias removal").round(4)
+    fig.tight_layout()
+    return fig, pd.DataFrame(rows).set_index("bias removal").round(4)
 
 
 def plot_position_aided(
-    t,
-    result,
-    aided,
-    x_true,
-    state_names,
-    rate_hz,
-    position_every,
-    position_sigma_m,
-    run_name,
-    figures_dir=None,
-    show=True,
+    t, result, aided, x_true, state_names, rate_hz, position_every, position_sigma_m, run_name
 ):
     """``ch04-position-aided``: position fixes make P bounded (σ of x and vx; the x error).
 
@@ -368,7 +334,8 @@ def plot_position_aided(
         f"{run_name}: the Wiener filter with position fixes (simulated) — full rank, bounded P",
         fontsize=10,
     )
-    plotting.finish(fig, "ch04-position-aided", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
 def plot_consistency(
@@ -382,8 +349,6 @@ def plot_consistency(
     run_bounds,
     state_names,
     title_right,
-    figures_dir=None,
-    show=True,
 ):
     """``ch04-consistency``: the innovations' whiteness, the Monte Carlo NEES and one run's NEES.
 
@@ -442,10 +407,11 @@ def plot_consistency(
         "NEES against the truth (centre, right)",
         fontsize=10,
     )
-    plotting.finish(fig, "ch04-consistency", figures_dir, "simulated", show)
+    fig.tight_layout()
+    return fig
 
 
-def plot_real_still(t, dt, runs, inputs, lead, axis_names, still_s, figures_dir=None, show=True):
+def plot_real_still(t, dt, runs, inputs, lead, axis_names, still_s):
     """``ch04-real-still``: the Wiener filter's horizontal velocity and position on a still board.
 
     Parameters
@@ -515,11 +481,11 @@ def plot_real_still(t, dt, runs, inputs, lead, axis_names, still_s, figures_dir=
         "the Wiener filter's horizontal velocity and position drift",
         fontsize=10,
     )
-    plotting.finish(fig, "ch04-real-still", figures_dir, "real", show)
-    return pd.DataFrame(rows).set_index(["axis", "input"]).round(4)
+    fig.tight_layout()
+    return fig, pd.DataFrame(rows).set_index(["axis", "input"]).round(4)
 
 
-def plot_robot_errors(robot, res, title, figures_dir=None, show=True):
+def plot_robot_errors(robot, res, title):
     """``ch04-robot-translation``: model 2's position and velocity errors against the robot.
 
     ``robot``: from :func:`imulib.chapters.robot.translation_segment`; ``res``: the filter's
@@ -546,4 +512,5 @@ def plot_robot_errors(robot, res, title, figures_dir=None, show=True):
         axes[0, col].set_title(f"{axis} axis", fontsize=10)
         axes[1, col].set_xlabel("time [s]")
     fig.suptitle(title, fontsize=10)
-    plotting.finish(fig, "ch04-robot-translation", figures_dir, "real", show)
+    fig.tight_layout()
+    return fig
