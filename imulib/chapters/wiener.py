@@ -243,7 +243,9 @@ def plot_bias_drift(t_s, dt, runs, corrected, a_true, truth, sd, labels, n_vrw, 
 
     Returns
     -------
-    pandas.DataFrame
+    fig : matplotlib.figure.Figure
+        The figure, laid out (the cell saves it as ``ch04-bias``).
+    table : pandas.DataFrame
         Per bias removal: the residual bias δb (µg), the time t* = 4N²/(3δb²) after which the
         bias outgrows the noise in position, the errors at the end, δb·T²/2 and the NIS.
     """
@@ -429,7 +431,9 @@ def plot_real_still(t, dt, runs, inputs, lead, axis_names, still_s):
 
     Returns
     -------
-    pandas.DataFrame
+    fig : matplotlib.figure.Figure
+        The figure, laid out (the cell saves it as ``ch04-real-still``).
+    table : pandas.DataFrame
         Per axis and input: the residual bias δb (mg), |v| and |x| at the end against δb·T and
         δb·T²/2, and the filter's σ (rounded to 4 decimals).
     """
