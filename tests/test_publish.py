@@ -214,7 +214,9 @@ def test_tables_in_blockquotes_glossary_and_errata_render(site):
 
 def test_plotting_code_is_collapsed_and_teaching_code_is_not(site):
     page = (site / "03-kalman-cv.html").read_text(encoding="utf-8")
-    assert page.count("tag_hide-input") >= 5
+    # The plot helpers live in imulib.chapters (one call per figure is left in the cells); the
+    # guard cell at the end is tagged hide-input and collapsed.
+    assert page.count("tag_hide-input") >= 1 and 'class="nf">plot_' not in page
     # the hand-written filter (the code being taught) is shown
     assert re.search(r'<div class="cell docutils container">\s*<div class="cell_input', page)
     shown = re.search(r'<div class="cell docutils container">\s*<div class="cell_input[^§]*?'
