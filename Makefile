@@ -34,7 +34,7 @@ override VENV     := .venv
 override PY       := $(VENV)/bin/python
 override KERNEL   := imulib
 override STAMP    := $(VENV)/.installed
-override NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
+override NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb notebooks/[0-9][0-9][a-z]-*.ipynb))
 
 override export PYTHONHASHSEED := 0
 override export PYDEVD_DISABLE_FILE_VALIDATION := 1

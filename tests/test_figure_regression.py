@@ -13,7 +13,7 @@ from imulib import plotting
 from imulib.tooling import figures, notebooks
 
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]*-*.ipynb"))
 
 
 def _chapters_run_by_nbval(session) -> set[str]:

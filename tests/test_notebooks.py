@@ -15,7 +15,7 @@ import pytest
 from imulib.tooling.notebooks import KERNEL_NAME, strip_run_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]*-*.ipynb"))
 
 
 def test_there_are_chapters():

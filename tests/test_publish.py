@@ -205,7 +205,7 @@ def test_tables_in_blockquotes_glossary_and_errata_render(site):
     errata = (site / "errata.html").read_text(encoding="utf-8")
     glossary = (site / "glossary.html").read_text(encoding="utf-8")
     assert errata.count("<table") >= 4 and "ivmeölçer" in glossary and "<table" in glossary
-    for page in [*site.glob("[0-9][0-9]-*.html"), site / "errata.html"]:
+    for page in [*site.glob("[0-9][0-9]*-*.html"), site / "errata.html"]:
         text = page.read_text(encoding="utf-8")
         prose = re.sub(r"<pre>.*?</pre>", "", text, flags=re.S)  # code may build a table
         assert "|---|" not in prose, f"{page.name} shows a Markdown table as text"

@@ -5,7 +5,7 @@ typed, through the environment and quoted arguments (``"--log=$$LOG"``), never p
 shell command; this module checks them all before a kernel starts and reports every bad one
 at once, quoting it (``repr``: a newline shows as ``\\n``), with exit status 2:
 
-* ``NB``: a chapter number, ``01`` … (one of ``notebooks/NN-*.ipynb``);
+* ``NB``: a chapter number, ``01`` … ``06a`` (one of ``notebooks/NN-*.ipynb``, ``NNa-*.ipynb``);
 * ``LOG``: an existing file (relative to the directory ``make`` runs in; spaces and any other
   character are part of the name); empty: the chapter's own data;
 * ``FORMAT``: one of :data:`imulib.logs.FORMATS`, required with ``LOG``;
@@ -54,8 +54,8 @@ def chapter_parameters(nb: str, log: str, fmt: str, options: str, out: str):
     from ..logs import FORMATS
 
     problems = []
-    chapters = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
-    numbers = [c.name[:2] for c in chapters]
+    chapters = sorted((ROOT / "notebooks").glob("[0-9][0-9]*-*.ipynb"))
+    numbers = [c.name.split("-")[0] for c in chapters]
     notebook = chapters[numbers.index(nb)] if nb in numbers else None
     if notebook is None:
         problems.append(f"NB={nb!r}: not a chapter; one of {', '.join(numbers)}")

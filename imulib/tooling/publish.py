@@ -101,7 +101,7 @@ _SAVERS = ("save_figure", "finish", "thesis_figure")
 
 def chapters(notebooks_dir: Path = NOTEBOOKS_DIR) -> list[Path]:
     """The numbered chapters, in order."""
-    return sorted(notebooks_dir.glob("[0-9][0-9]-*.ipynb"))
+    return sorted(notebooks_dir.glob("[0-9][0-9]*-*.ipynb"))
 
 
 def _tags(cell) -> list[str]:
@@ -323,7 +323,7 @@ def _published_links(markdown: str, where: Where) -> str:
         path, _, anchor = target.partition("#")
         path = posixpath.normpath(posixpath.join("notebooks", path))
         page = _SITE_PAGES.get((path, anchor or None)) or _SITE_PAGES.get((path, None))
-        if re.fullmatch(r"notebooks/[0-9][0-9]-[\w-]+\.ipynb", path):
+        if re.fullmatch(r"notebooks/[0-9][0-9][a-z]?-[\w-]+\.ipynb", path):
             page = f"{path[len('notebooks/') : -len('.ipynb')]}.html" + (
                 f"#{anchor}" * bool(anchor)
             )
@@ -480,7 +480,7 @@ def _caption(stem: str, entries: dict, notebook: str, own) -> str:
     if entry is not None:
         number, title = f"Şekil {entry.figure}", entry.title
     else:
-        number = f"Figure {int(notebook[:2])}.{next(own)}"
+        number = f"Figure {notebook.split('-')[0].lstrip('0').upper()}.{next(own)}"
         of = [e.figure for e in read_map() if f"{stem}.png" in e.counterparts]
         of = of if len(of) <= 3 else [f"{of[0]} … {of[-1]}"]
         title = f"the real-data counterpart of Şekil {', '.join(of)}" if of else ""
