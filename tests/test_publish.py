@@ -662,7 +662,8 @@ def test_every_chapter_page_shows_how_to_run_maths_captions_a_citation_and_the_c
         if r["page"] in chapters:
             assert r["maths"] > 0 or r["page"] not in maths, f"{where}: no typeset maths"
             assert r["captions"], f"{where}: no numbered figure caption"
-            assert all(re.fullmatch(r"Şekil \d\.\d+|Figure \d\.[a-z]", c) for c in r["captions"])
+            caption = r"Şekil \d\.\d+|Figure \d[A-Z]?\.[a-z]"  # 6A.a: the appendix of chapter 6
+            assert all(re.fullmatch(caption, c) for c in r["captions"])
             assert any(c.startswith("bibliography.html#") for c in r["citations"]), where
 
 
