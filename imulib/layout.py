@@ -20,6 +20,8 @@ __all__ = [
     "FIGURES_DIR",
     "FIGURE_MAP",
     "NOTEBOOKS_DIR",
+    "CHAPTER_GLOB",
+    "chapters",
     "BUILD_DIR",
     "find_root",
 ]
@@ -55,3 +57,13 @@ FIGURE_MAP = FIGURES_DIR / "FIGURES.csv"
 NOTEBOOKS_DIR = ROOT / "notebooks"
 #: Everything generated that is not committed (executed copies, test runs, the book).
 BUILD_DIR = ROOT / "build"
+
+#: The chapters' file names: two digits, an appendix's letter if it is one, a dash and a name
+#: (``01-sensor.ipynb``, ``06a-real-motion-investigations.ipynb``). The Makefile's
+#: ``NOTEBOOKS`` lists the same files (a test checks it).
+CHAPTER_GLOB = "[0-9][0-9]*-*.ipynb"
+
+
+def chapters(notebooks_dir: Path = NOTEBOOKS_DIR) -> list[Path]:
+    """The chapters and appendices, in reading order (``06`` before ``06a``)."""
+    return sorted(Path(notebooks_dir).glob(CHAPTER_GLOB))

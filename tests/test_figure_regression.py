@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 from conftest import FIGURE_NUDGE, NBVAL_SETTINGS, figure_saves, seed_with_committed_figures
 
-from imulib import plotting
+from imulib import layout, plotting
 from imulib.tooling import figures, notebooks
 
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = layout.chapters()
 
 
 def _chapters_run_by_nbval(session) -> set[str]:

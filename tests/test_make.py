@@ -151,3 +151,14 @@ def test_make_chapter_on_a_log_whose_name_is_hostile(tmp_path):
                    for o in c.outputs)  # fmt: skip
     assert "300 samples" in text
     assert [p.name for p in (out / "figures").iterdir()] == ["ch01-real-recording.png"]
+
+
+def test_the_makefile_runs_the_chapters_the_package_lists():
+    """`make nbval`/`make figures` run exactly imulib.layout.chapters(), appendices included
+    (06a after 06): the Makefile's wildcard and the package's glob cannot drift apart."""
+    from imulib import layout
+
+    out = make("-n", "nbval", check_status=0).stdout
+    listed = [w for w in out.split() if w.startswith("notebooks/") and w.endswith(".ipynb")]
+    assert listed == [f"notebooks/{p.name}" for p in layout.chapters()]
+    assert any(p.name.startswith("06a-") for p in layout.chapters())

@@ -12,10 +12,11 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from imulib import layout
 from imulib.tooling.notebooks import KERNEL_NAME, strip_run_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = layout.chapters()
 
 
 def test_there_are_chapters():

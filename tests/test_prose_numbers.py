@@ -49,8 +49,10 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from imulib import layout
+
 ROOT = Path(__file__).resolve().parents[1]
-CHAPTERS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+CHAPTERS = layout.chapters()
 BASELINE = Path(__file__).with_name("prose_numbers_baseline.json")
 
 SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")

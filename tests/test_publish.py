@@ -205,7 +205,7 @@ def test_tables_in_blockquotes_glossary_and_errata_render(site):
     errata = (site / "errata.html").read_text(encoding="utf-8")
     glossary = (site / "glossary.html").read_text(encoding="utf-8")
     assert errata.count("<table") >= 4 and "ivmeölçer" in glossary and "<table" in glossary
-    for page in [*site.glob("[0-9][0-9]-*.html"), site / "errata.html"]:
+    for page in [*site.glob("[0-9][0-9]*-*.html"), site / "errata.html"]:
         text = page.read_text(encoding="utf-8")
         prose = re.sub(r"<pre>.*?</pre>", "", text, flags=re.S)  # code may build a table
         assert "|---|" not in prose, f"{page.name} shows a Markdown table as text"
@@ -664,7 +664,8 @@ def test_every_chapter_page_shows_how_to_run_maths_captions_a_citation_and_the_c
         if r["page"] in chapters:
             assert r["maths"] > 0 or r["page"] not in maths, f"{where}: no typeset maths"
             assert r["captions"], f"{where}: no numbered figure caption"
-            assert all(re.fullmatch(r"Şekil \d\.\d+|Figure \d\.[a-z]", c) for c in r["captions"])
+            caption = r"Şekil \d\.\d+|Figure \d[A-Z]?\.[a-z]"  # 6A.a: the appendix of chapter 6
+            assert all(re.fullmatch(caption, c) for c in r["captions"])
             assert any(c.startswith("bibliography.html#") for c in r["citations"]), where
 
 

@@ -13,6 +13,9 @@ call per figure:
   bias and consistency figures;
 * :mod:`~imulib.chapters.allan` — chapter 5: Figs. 4.3–4.5, the stand-in's closed form, the
   tables;
+* :mod:`~imulib.chapters.real_motion` and :mod:`~imulib.chapters.real_motion_plots` —
+  chapter 6 and its appendix: the session (records, calibration, filter runs, keyed by board
+  and path) and its figures;
 * shared: :mod:`~imulib.chapters.verdicts` (the computed observations and the verdict table of
   chapters 3 and 4), :mod:`~imulib.chapters.robot` (the robot's pure translation, the real
   counterpart of the Kalman figures) and :mod:`~imulib.chapters.common` (a time window).
