@@ -1,5 +1,7 @@
 """The package's layout: the build tooling sits above the science, never below it."""
 
+from pathlib import Path
+
 from imports import modules_loaded_by_importing_imulib
 
 
@@ -34,9 +36,18 @@ def test_the_checkout_layout_is_defined_once():
     assert layout.ROOT == package.parent  # this checkout
 
 
-def test_an_installed_package_finds_the_checkout_it_is_used_in(tmp_path):
+def test_an_installed_package_finds_the_checkout_it_is_used_in():
+    import tempfile
+
     from imulib.layout import MARKER, find_root
 
+    # The system's temporary folder, not pytest's: `make test` puts tmp_path inside this
+    # checkout, whose own figure map would then be found above "elsewhere".
+    with tempfile.TemporaryDirectory() as tmp:
+        _check_find_root(Path(tmp), MARKER, find_root)
+
+
+def _check_find_root(tmp_path, MARKER, find_root):
     site = tmp_path / "site-packages" / "imulib"
     checkout, elsewhere = tmp_path / "my checkout", tmp_path / "elsewhere"
     (checkout / MARKER).parent.mkdir(parents=True)
