@@ -30,44 +30,13 @@ import numpy as np
 
 import imulib
 from imulib import attitude, columns, datasets, navigation, scoring
+from imulib.chapters.real_motion import run_library  # chapter 6's library runs
 from imulib.reference_calibration import gyro_against_reference
-from imulib.sensors import STANDARD_GRAVITY_MPS2 as G
 from imulib.track_inputs import TrackCalibration
 
 GRID = [(g, a) for g in (0.005, 0.02) for a in (0.6, 1.25, 2.5)]
 EKF_FIXED = {"accel_bias0_std": 0.5, "bias0_std": 0.003, "bias_walk": 1e-5,
              "gyro_scale_std": 0.02}  # fmt: skip
-
-
-def run_library(name, t, w, f):
-    """Chapter 6's library runs (per-sample dt, each library's defaults)."""
-    import imufusion
-    from ahrs.common.orientation import acc2q
-    from ahrs.filters import EKF, Madgwick, Mahony
-
-    dt = np.diff(t, prepend=t[0] - np.median(np.diff(t)))
-    out = np.empty((t.size, 4))
-    if name == "Fusion":
-        ahrs_ = imufusion.Ahrs()
-        s = imufusion.AhrsSettings()
-        s.convention, s.gain, s.gyroscope_range = imufusion.CONVENTION_NWU, 0.5, 2000.0
-        s.acceleration_rejection, s.rejection_timeout = 10.0, 500
-        ahrs_.set_settings(s)
-        for k in range(t.size):
-            ahrs_.set_sample_period(dt[k])
-            ahrs_.update_no_magnetometer(np.degrees(w[k]), f[k] / G)
-            out[k] = ahrs_.get_quaternion()
-        return out
-    if name == "ahrs EKF":
-        flt, q = EKF(frame="NED"), acc2q(f[:10].mean(axis=0))
-        for k in range(t.size):
-            out[k] = q = flt.update(q, w[k], f[k], dt=dt[k])
-        return out
-    flt = {"Madgwick": Madgwick(), "Mahony": Mahony()}[name]
-    q = attitude.quat_from_accel(f[:10].mean(axis=0))
-    for k in range(t.size):
-        out[k] = q = flt.updateIMU(q, w[k], f[k], dt=dt[k])
-    return out
 
 
 def _records_and_calibration():
