@@ -97,7 +97,15 @@ def big_log(tmp_path_factory):
 def start_decode(log, out, *extra):
     argv = [sys.executable, "-m", "imulib", "decode", str(log), "--format", "pololu", "--rate",
             "100", "-o", str(out), *extra]  # fmt: skip
-    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    # SIGINT at its default in the child: a test run started in the background by a script
+    # (`... &`) ignores SIGINT, the child would inherit that, and an ignored signal stays
+    # ignored (imulib.files.exit_on_signals), which is not what the signal test is about.
+    def default_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # fmt: skip
 
 
 def wait_for_temporary(out, proc, timeout_s=120):
