@@ -29,7 +29,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from imulib.tooling import publish
+from imulib.tooling import publish, staging
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -123,7 +123,7 @@ def _parse(page: Path) -> _Page:
 
 
 def _chapter_titles():
-    return {p.stem: publish._title(nbformat.read(p, as_version=4)) for p in publish.chapters()}
+    return {p.stem: staging._title(nbformat.read(p, as_version=4)) for p in publish.chapters()}
 
 
 def test_one_page_per_chapter_titled_with_the_chapter_title(site):
@@ -383,7 +383,7 @@ def test_figure_references_leave_code_maths_links_and_headings_alone():
         "# Fig. 5.19\nSee Fig. 5.19, `Fig. 5.19`, $Fig. 5.19$, [Fig. 5.19](x.md), Fig. 5.190 "
         "and Figs 5.1–5.3."
     )
-    assert publish._link_figures(text, targets) == (
+    assert staging._link_figures(text, targets) == (
         '# Fig. 5.19\nSee <a class="imulib-figref" href="04.html#fig-5.19">Fig. 5.19</a>, '
         "`Fig. 5.19`, $Fig. 5.19$, [Fig. 5.19](x.md), Fig. 5.190 and "
         '<a class="imulib-figref" href="03.html#fig-5.1">Figs 5.1</a>–'
@@ -396,7 +396,7 @@ def test_citations_go_after_the_first_mention_in_the_prose():
         nbformat.v4.new_markdown_cell("# LSM303D\n`LSM303D`, $LSM303D$, [LSM303D](x.md)"),
         nbformat.v4.new_markdown_cell("The LSM303D, the LSM303D; IEEE Std 952/1293; Pınar 2017."),
     ]
-    publish._cite(cells)
+    staging._cite(cells)
     assert cells[0].source == "# LSM303D\n`LSM303D`, $LSM303D$, [LSM303D](x.md)"
     assert cells[1].source == (
         "The LSM303D {cite:p}`lsm303d`, the LSM303D; IEEE Std 952/1293 {cite:p}`ieee952,ieee1293`;"
