@@ -527,13 +527,13 @@ def track_cases():
     import imufusion
 
     import imulib
-    from imulib import attitude, columns, datasets, navigation, scoring
+    from imulib import attitude, columns, datasets, scoring, tracking
 
     path = datasets.path("robot-mpu9150-path1")
     df = imulib.read_log(path, "robot-mat", sensor="MPU9150")
     t = df["t_s"].to_numpy()
     w, f = df[list(columns.GYRO)].to_numpy(), df[list(columns.ACCEL)].to_numpy()
-    options = navigation.ATTITUDE_DEFAULTS
+    options = tracking.ATTITUDE_DEFAULTS
     ekf_s, att = best_of(lambda: attitude.attitude_ekf(t, w, f, **options), 3)
 
     def fusion():  # chapter 6's settings: gain 0.5, acceleration rejection 10°, NWU

@@ -11,7 +11,7 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
   best clock shift (:func:`imulib.scoring.best_shift`, tool truth, no per-record fit);
 * ahrs Madgwick, Mahony (per-sample dt), the ahrs EKF and x-io Fusion run on the same calibrated
   inputs, each scored at its own best shift;
-* with the chosen setting, ``navigation.track`` (causal and ``smooth=True``) gives each
+* with the chosen setting, ``tracking.track`` (causal and ``smooth=True``) gives each
   (file, axis) position NEES (time-averaged and at the end) at the calibration's latency, and the
   tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`.
 
@@ -29,7 +29,7 @@ import sys
 import numpy as np
 
 import imulib
-from imulib import attitude, columns, datasets, navigation, scoring
+from imulib import attitude, columns, datasets, scoring, tracking, truth
 from imulib.chapters.real_motion import run_library  # chapter 6's library runs
 from imulib.reference_calibration import gyro_against_reference
 from imulib.track_inputs import TrackCalibration
@@ -46,7 +46,7 @@ def _records_and_calibration():
                                 sensor=b, strict=False)
         for b, paths in datasets.ROBOT_FILES.items() for n in paths
     }  # fmt: skip
-    latency = {k: navigation.truth_latency(d) for k, d in records.items()}
+    latency = {k: truth.truth_latency(d) for k, d in records.items()}
     cal = {}
     for b, n in records:
         others = [m for m in datasets.ROBOT_FILES[b] if m != n]
@@ -85,11 +85,11 @@ def main(out_path):
         row |= {f"{k}_deg": v for k, v in libs[key].items()}
         row["best_library_deg"] = min(libs[key].values())
         for mode in ("causal", "smooth"):
-            out, att, pos, _ = navigation.track(
+            out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
                 attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
             )  # fmt: skip
-            ev = navigation.evaluate(d, out, att, latency_s=cal[key].latency_s)
+            ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             pairs[mode] += ev["position_nees"]
             ends[mode] += ev["position_nees_end"]
             tilt_nees[mode].append(ev["tilt_nees"] / 2)
@@ -135,11 +135,11 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
         gn, an = chosen[f"{key[0]}_path{key[1]}"]
         nees[key] = {}
         for s in grid:
-            out, att, _, _ = navigation.track(
+            out, att, _, _ = tracking.track(
                 d, calibration=cal[key], leak_options={"scale_std": s},
                 attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
             )  # fmt: skip
-            ev = navigation.evaluate(d, out, att, latency_s=cal[key].latency_s)
+            ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             nees[key][s] = ev["position_nees"][2]
         print(key, nees[key], flush=True)
     loss = {k: {s: abs(np.log(v)) for s, v in row.items()} for k, row in nees.items()}

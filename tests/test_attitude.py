@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
-from imulib import navigation
+from imulib import tracking
 from imulib.attitude import (
     accel_model,
     attitude_ekf,
@@ -225,9 +225,9 @@ def test_accelerometer_gate_skips_exactly_the_samples_beyond_it():
     plain = attitude_ekf(t, gyro, accel, **opts)
     assert not plain.accel_gated.any() and _tilt_deg(plain.q[last]) > 1.0
     # the NIS verdict counts the updates made, not the gated samples
-    v = navigation.nis_verdict(gated.nis, 3)
+    v = tracking.nis_verdict(gated.nis, 3)
     assert v["mean_nis"] == pytest.approx(np.mean(gated.nis[~knock]))
-    assert v["nis_bounds"] == navigation.nis_verdict(gated.nis[~knock], 3)["nis_bounds"]
+    assert v["nis_bounds"] == tracking.nis_verdict(gated.nis[~knock], 3)["nis_bounds"]
 
 
 def test_a_gate_never_recovers_from_an_error_larger_than_itself():
@@ -239,7 +239,7 @@ def test_a_gate_never_recovers_from_an_error_larger_than_itself():
                 accel_noise=0.5, gyro_noise=1e-3, bias0_std=0.0, bias_walk=0.0)  # fmt: skip
     gated = attitude_ekf(t, gyro, accel, accel_gate_deg=10.0, **opts)
     assert gated.accel_gated.all()
-    assert navigation.nis_verdict(gated.nis, 3)["fits"] is False  # nothing to judge, not a fit
+    assert tracking.nis_verdict(gated.nis, 3)["fits"] is False  # nothing to judge, not a fit
     assert _tilt_deg(gated.q[-1]) == pytest.approx(20.0, abs=1e-9)
     assert _tilt_deg(attitude_ekf(t, gyro, accel, **opts).q[-1]) < 0.1
 

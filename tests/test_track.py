@@ -10,7 +10,7 @@ from cli_run import run_imulib as _run
 import imulib
 import imulib.attitude
 from imulib import datasets
-from imulib.navigation import TRACK_COLUMNS, TRACK_EXTRA_COLUMNS
+from imulib.tracking import TRACK_COLUMNS, TRACK_EXTRA_COLUMNS
 
 ROBOT = [(b, n) for b, paths in datasets.ROBOT_FILES.items() for n in paths]
 

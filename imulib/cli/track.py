@@ -79,7 +79,7 @@ def add_parser(sub) -> None:
 
 
 def run(args):
-    from .. import navigation, track_inputs
+    from .. import track_inputs, tracking
 
     inputs = [args.file, *args.noise_from, *([args.calibration] if args.calibration else [])]
     out = check_outputs(args, inputs, output=(args.output, FIGURE_FORMATS),
@@ -98,7 +98,7 @@ def run(args):
             noise |= track_inputs.noise_from_allan(input_file(path), sampling.mean_rate_hz)
         given = {"gyro_noise": args.gyro_noise, "accel_noise": args.accel_noise}
         noise |= {k: v for k, v in given.items() if v is not None}
-        summary, table, figure = navigation.track_command(
+        summary, table, figure = tracking.track_command(
             df, plot=out["output"] is not None, title=Path(args.file).name,
             calibration=calibration, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
             zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
