@@ -15,10 +15,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
 
 from ._checks import check_alpha
 from .filter import KalmanBatchResult, KalmanResult
+
+
+def _stats():
+    """scipy.stats, imported when a test is computed: it takes about 0.6 s to import, and
+    everything that imports :mod:`imulib.kalman` (the attitude EKF through its core, so
+    ``imulib track``) would pay that at start-up."""
+    import scipy.stats
+
+    return scipy.stats
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +109,8 @@ def nees(
     w = np.linalg.solve(L, np.moveaxis(error, 0, 2))  # (N, n, runs)
     values = np.sum(w * w, axis=1).T
     mean = values.mean(axis=0)
-    lower = float(scipy.stats.chi2.ppf(alpha / 2, runs * n) / runs)
-    upper = float(scipy.stats.chi2.ppf(1 - alpha / 2, runs * n) / runs)
+    lower = float(_stats().chi2.ppf(alpha / 2, runs * n) / runs)
+    upper = float(_stats().chi2.ppf(1 - alpha / 2, runs * n) / runs)
     inside = float(np.mean((mean >= lower) & (mean <= upper)))
     return NEESResult(
         nees=values,
@@ -173,8 +181,8 @@ def nis(result: KalmanResult | KalmanBatchResult, *, alpha: float = 0.05) -> NIS
     total = float(np.sum(values[:, used]))
     dof = int(result.nis_dof.sum()) * runs
     mean = total / count
-    lower = float(scipy.stats.chi2.ppf(alpha / 2, dof) / count)
-    upper = float(scipy.stats.chi2.ppf(1 - alpha / 2, dof) / count)
+    lower = float(_stats().chi2.ppf(alpha / 2, dof) / count)
+    upper = float(_stats().chi2.ppf(1 - alpha / 2, dof) / count)
     return NISResult(
         mean=mean,
         lower=lower,
@@ -261,9 +269,9 @@ def whiteness(result: KalmanResult, *, max_lag: int = 20, alpha: float = 0.05) -
             np.sum(head**2, axis=0) * np.sum(tail**2, axis=0)
         )
     count = int(np.sum(np.isfinite(result.innovation).all(axis=1)))
-    bound = float(scipy.stats.norm.ppf(1 - alpha / 2) / np.sqrt(count))
+    bound = float(_stats().norm.ppf(1 - alpha / 2) / np.sqrt(count))
     q_stat = count * (count + 2) * np.sum(rho**2 / (count - lags)[:, None], axis=0)
-    p_value = scipy.stats.chi2.sf(q_stat, max_lag)
+    p_value = _stats().chi2.sf(q_stat, max_lag)
     return WhitenessResult(
         lags=lags,
         autocorrelation=rho,

@@ -29,15 +29,17 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
-import scipy.sparse
-import scipy.sparse.csgraph
 
 from imulib.models import StateSpaceModel
 
 
 def _topological_components(A: np.ndarray) -> list[np.ndarray]:
     """Strongly connected components of A's dependency graph, dependencies first."""
+    # lazy, as scipy.signal below: they take about a second to import, which everything that
+    # imports imulib.kalman (the attitude EKF through kalman.core: imulib track) would pay
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
     d = A.shape[0]
     # Edge j -> i when state i depends on state j (A[i, j] != 0).
     graph = scipy.sparse.csr_array((A != 0).T.astype(np.int8))
@@ -96,6 +98,8 @@ def _first_order_serial(pole, drive: np.ndarray, start: np.ndarray, out: np.ndar
         drive[:, 0] += start
         np.cumsum(drive, axis=-1, out=out)
     else:
+        import scipy.signal  # lazy: see _topological_components
+
         zi = (pole * start)[:, None]
         out[...] = scipy.signal.lfilter([1.0], [1.0, -pole], drive, axis=-1, zi=zi)[0]
 
