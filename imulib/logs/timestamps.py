@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..intervals import Intervals
 from ..sampling import GAP_FACTOR, JUMP_FACTOR
 from .formats import _TIME_UNITS
 
@@ -49,9 +50,8 @@ class _Timestamps:
     def _unusual_steps(self, limit, block=1 << 18, first_only=False):
         """Sorted indices ``i`` whose step ``t[i] - t[i - 1]`` is not ahead or exceeds ``limit``
         (a block of steps at a time: no mask or array of the record's length)."""
-        t, found = self.t, []
-        for s in range(0, max(t.size - 1, 0), block):
-            step = np.diff(t[s : s + block + 1])
+        found = []
+        for s, step in Intervals.of_times(self.t).blocks(block):
             ok = step > 0
             if self.repeats_ok:
                 ok |= step == 0
