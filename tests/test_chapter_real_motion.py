@@ -8,6 +8,7 @@ import pytest
 
 from imulib import attitude
 from imulib.chapters import real_motion as rm
+from imulib.columns import ACCEL, GYRO
 from imulib.reference_calibration import MountingChange
 from imulib.units import STANDARD_GRAVITY_MPS2 as G
 
@@ -24,8 +25,8 @@ def _static_record(tilt_deg=0.0, seconds=10.0, rate_hz=100.0):
     t = np.cumsum(np.r_[0.0, RNG.uniform(0.5, 1.5, n - 1) / rate_hz])
     q = _rot([1, 0, 0], np.radians(tilt_deg))
     f = attitude.quat_to_matrix(q).T @ np.array([0, 0, G])  # specific force in sensor axes
-    df = pd.DataFrame({"t_s": t, **{c: np.zeros(n) for c in rm.GYRO}})
-    df[rm.ACCEL] = np.tile(f, (n, 1))
+    df = pd.DataFrame({"t_s": t, **{c: np.zeros(n) for c in GYRO}})
+    df[list(ACCEL)] = np.tile(f, (n, 1))
     return df, q
 
 
@@ -138,7 +139,7 @@ def test_each_library_holds_a_static_tilt(name):
     pytest.importorskip("ahrs")
     pytest.importorskip("imufusion")
     df, q_true = _static_record(tilt_deg=10.0)
-    t, w, f = df["t_s"].to_numpy(), df[rm.GYRO].to_numpy(), df[rm.ACCEL].to_numpy()
+    t, w, f = df["t_s"].to_numpy(), df[list(GYRO)].to_numpy(), df[list(ACCEL)].to_numpy()
     q = rm.run_library(name, t, w, f)
     # the libraries' conventions (Fusion NWU, the ahrs EKF NED) all give the same "up" here
     tail = slice(len(t) // 2, None)
@@ -173,7 +174,7 @@ def test_the_cross_path_calibration_of_a_file_never_uses_that_file():
     before = rm.cross_path_calibration(records, latency, window_s=0.1)
     spoilt = dict(records)
     spoilt["LSM9DS0", 1] = records["LSM9DS0", 1].copy()
-    spoilt["LSM9DS0", 1][rm.GYRO] *= 1.5
+    spoilt["LSM9DS0", 1][list(GYRO)] *= 1.5
     after = rm.cross_path_calibration(spoilt, latency, window_s=0.1)
     assert np.array_equal(after["LSM9DS0", 1].scale, before["LSM9DS0", 1].scale)
     for n in (2, 3, 4):  # the other files' fits contain path 1, and see its 50 % scale change

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .. import sensors
+from ..columns import ACCEL, GYRO
 from ..units import DEG_PER_H, MICRO_G, MILLI_G, MILLIRAD, STANDARD_GRAVITY_MPS2
 from ..units import DEG_PER_S as DPS
 from .common import time_window
@@ -143,8 +144,8 @@ def model_check(card, record):
     gyro = card.gyro_model
     expected_a = card.accel_model.matrix @ flat + card.accel_model.bias_mps2
     expected_g = np.asarray(gyro.bias_rads) + np.asarray(gyro.g_sensitivity_rads_per_mps2) @ flat
-    measured_a = record[["ax_mps2", "ay_mps2", "az_mps2"]].mean().to_numpy()
-    measured_g = record[["gx_rads", "gy_rads", "gz_rads"]].mean().to_numpy()
+    measured_a = record[list(ACCEL)].mean().to_numpy()
+    measured_g = record[list(GYRO)].mean().to_numpy()
     difference = np.r_[(measured_a - expected_a) / MICRO_G, (measured_g - expected_g) / DEG_PER_H]
     return pd.DataFrame(
         {

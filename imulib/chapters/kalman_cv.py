@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .. import datasets, kalman, models
+from ..columns import ACCEL
 from ..integrate import trapezoid
 from .robot import nis_q
 from .verdicts import turning_points, verdict_table
@@ -88,7 +89,7 @@ def horizontal_acceleration(log, method, accel_model=None, window_s=None):
     ValueError
         An unknown ``method``.
     """
-    a = log[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy()
+    a = log[list(ACCEL)].to_numpy()
     t = log["t_s"].to_numpy()
     if method == "calibration":
         a = np.linalg.solve(accel_model.matrix, (a - np.asarray(accel_model.bias_mps2)).T).T

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import attitude, datasets, navigation
+from ..columns import ACCEL, GYRO, TRUTH_QUATERNION
 from ..reference_calibration import gyro_against_reference, mounting_change, specific_force_windows
 from ..units import STANDARD_GRAVITY_MPS2
 
@@ -38,9 +39,6 @@ __all__ = [
 
 #: The AHRS filters the chapter compares with (development dependencies only).
 LIBRARIES = ("Madgwick", "Mahony", "ahrs EKF", "Fusion")
-
-GYRO = ["gx_rads", "gy_rads", "gz_rads"]
-ACCEL = ["ax_mps2", "ay_mps2", "az_mps2"]
 
 
 def record_name(board: str, n: int) -> str:
@@ -166,7 +164,7 @@ def robot_speed(t, p_true) -> np.ndarray:
 def end_of_linear_segment(d) -> int:
     """Index of the last sample before the truth has turned by 2° from its start (path 2: the
     end of its pure translation)."""
-    q = d[["truth_qw", "truth_qx", "truth_qy", "truth_qz"]].to_numpy()
+    q = d[list(TRUTH_QUATERNION)].to_numpy()
     turned = angle_between_deg(q, np.broadcast_to(q[0], q.shape)) > 2.0
     return int(np.flatnonzero(turned)[0]) - 1
 
@@ -297,8 +295,8 @@ class RealMotion:
         """Times, gyro and accelerometer of a record, raw or corrected by its cross-path
         calibration (scale, mounting, bias; the accelerometer turned into tool axes)."""
         df = self.records[board, n]
-        w = df[GYRO].to_numpy()
-        f = df[ACCEL].to_numpy()
+        w = df[list(GYRO)].to_numpy()
+        f = df[list(ACCEL)].to_numpy()
         if calibrated:
             cal = self.cross_cal[board, n]
             w, f = cal.correct(w), f @ cal.mounting.T

@@ -11,13 +11,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from ..columns import ACCEL, GYRO
 from ..units import STANDARD_GRAVITY_MPS2 as g0
 from .common import time_window
 
 __all__ = ["plot_recording", "sensor_table", "still_checks"]
-
-ACCEL = ["ax_mps2", "ay_mps2", "az_mps2"]
-GYRO = ["gx_rads", "gy_rads", "gz_rads"]
 
 
 def sensor_table(specs):
@@ -90,8 +88,8 @@ def still_checks(log, windows):
     checks = []
     for name, (lo, hi) in windows.items():
         w = time_window(log, lo, hi)
-        a_norm_g = np.linalg.norm(w[ACCEL].to_numpy(), axis=1).mean() / g0
-        mean_g = w[ACCEL].mean().to_numpy() / g0
+        a_norm_g = np.linalg.norm(w[list(ACCEL)].to_numpy(), axis=1).mean() / g0
+        mean_g = w[list(ACCEL)].mean().to_numpy() / g0
         gyro_dps = np.degrees(w[gyro_cols].mean().to_numpy())
         checks.append(
             {
