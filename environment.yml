@@ -12,6 +12,7 @@ dependencies:
   - pandas=3.1.2
   - matplotlib=3.11.2
   - h5py=3.16.0
+  - numba=0.68.1
   - jupyterlab=4.6.7
   - ipykernel=7.4.0
   - ipywidgets=8.1.9
