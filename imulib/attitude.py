@@ -357,6 +357,7 @@ def attitude_ekf(
     q0=None,
     init_samples: int = 10,
     g_mps2: float = STANDARD_GRAVITY_MPS2,
+    compiled: bool = True,
 ) -> AttitudeResult:
     """Run the error-state EKF over a record with its own time steps.
 
@@ -418,6 +419,10 @@ def attitude_ekf(
         accelerometer samples with heading 0 (:func:`quat_from_accel`).
     g_mps2 : float
         Gravity magnitude, m/s².
+    compiled : bool
+        Run the recursion compiled (:mod:`imulib._attitude_compiled`, numba: ≈ 100 times
+        faster) or as the Python loop over :func:`propagate`, :func:`update` and
+        :func:`heading_update` (the readable reference; the two agree to rounding, 1e-12).
 
     Returns
     -------
@@ -436,9 +441,7 @@ def attitude_ekf(
     if not 0.0 <= accel_gate_deg < 180.0:
         raise ValueError(f"accel_gate_deg must be in [0, 180), got {accel_gate_deg}")
     q = quat_from_accel(f[:init_samples].mean(axis=0)) if q0 is None else np.asarray(q0, float)
-    b, beta = np.zeros(3), np.zeros(3)
-    M = np.zeros((3, 3)) if accel_scale_std > 0 else None
-    n_states = 9 if M is None else 18
+    n_states = 18 if accel_scale_std > 0 else 9
     # initial δθ covariance: tilt in nav x, y and heading about nav z, rotated to sensor frame
     R0 = quat_to_matrix(q)
     P = np.zeros((n_states, n_states))
@@ -446,51 +449,91 @@ def attitude_ekf(
     P[3:6, 3:6] = np.eye(3) * bias0_std**2
     P[6:9, 6:9] = np.eye(3) * accel_bias0_std**2
     P[9:, 9:] = np.eye(n_states - 9) * accel_scale_std**2
-    gate_cos = math.cos(math.radians(accel_gate_deg)) if accel_gate_deg > 0 else None
+    settings = {
+        "gyro_noise": gyro_noise, "bias_walk": bias_walk, "accel_noise": accel_noise,
+        "accel_bias_walk": accel_bias_walk, "gyro_scale_std": gyro_scale_std, "g_mps2": g_mps2,
+        "gate_cos": math.cos(math.radians(accel_gate_deg)) if accel_gate_deg > 0 else None,
+        "heading_var": mag_heading_std**2, "mag_reference": mag_reference,
+        "mag_norm_tol": mag_norm_tol, "mag_dip_tol": mag_dip_tol,
+    }  # fmt: skip
     if mag is not None:
         mag = np.asarray(mag, float)
         if mag.shape != (n, 3) or not np.isfinite(mag).all():
             raise ValueError(f"mag must be finite and ({n}, 3), got {mag.shape}")
-        alpha0 = heading_model(q, mag[:init_samples].mean(axis=0))[0]
-        mag_used, mag_nis = np.zeros(n, bool), np.full(n, np.nan)
-    qs, bs, betas = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
-    Ms = np.zeros((n, 3, 3))
-    Ps, nis = np.empty((n, n_states, n_states)), np.empty(n)
-    if keep_prior:
-        q_prior, P_prior, Fs = np.empty((n, 4)), np.empty_like(Ps), np.empty_like(Ps)
-        q_prior[0], P_prior[0], Fs[0] = q, P, np.eye(n_states)
-    for k in range(n):
-        if k:  # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
-            dt = t[k] - t[k - 1]
-            q, b, P, F, _ = propagate(
-                q, b, P, omega[k - 1], dt, gyro_noise, bias_walk, accel_bias_walk, gyro_scale_std
-            )
-            if keep_prior:
-                q_prior[k], P_prior[k], Fs[k] = q, P, F
-        q, b, beta, M, P, nis[k] = update(q, b, beta, M, P, f[k], accel_noise, g_mps2, gate_cos)
-        if mag is not None and (
-            mag_reference is None
-            or field_is_undisturbed(q, mag[k], mag_reference, mag_norm_tol, mag_dip_tol)
-        ):
-            q, b, beta, M, P, mag_nis[k] = heading_update(
-                q, b, beta, M, P, mag[k], alpha0, mag_heading_std**2
-            )
-            mag_used[k] = True
-        qs[k], bs[k], betas[k], Ps[k] = q, b, beta, P
-        if M is not None:
-            Ms[k] = M
-    extra = {"q_prior": q_prior, "P_prior": P_prior, "F": Fs} if keep_prior else {}
+        settings["alpha0"] = heading_model(q, mag[:init_samples].mean(axis=0))[0]
+    out = _outputs(n, n_states, mag is not None, keep_prior, q, P)
+    (_run_compiled if compiled else _run_reference)(t, omega, f, mag, q, P, settings, out)
+    extra = {k: out[k] for k in ("q_prior", "P_prior", "F")} if keep_prior else {}
     if mag is not None:
-        extra |= {"mag_used": mag_used, "mag_nis": mag_nis}
+        extra |= {"mag_used": out["mag_used"], "mag_nis": out["mag_nis"]}
     return AttitudeResult(
-        t_s=t,
-        q=qs,
-        bias=bs,
-        P=Ps,
-        nis=nis,
-        accel_bias=betas,
-        accel_scale=Ms,
-        g_mps2=g_mps2,
-        accel_gated=np.isnan(nis),  # inputs are finite, so only a gated update has no NIS
+        t_s=t, q=out["q"], bias=out["bias"], P=out["P"], nis=out["nis"],
+        accel_bias=out["accel_bias"], accel_scale=out["M"], g_mps2=g_mps2,
+        accel_gated=np.isnan(out["nis"]),  # inputs are finite: only a gated update has no NIS
         **extra,
-    )
+    )  # fmt: skip
+
+
+def _outputs(n, n_states, with_mag, keep_prior, q, P):
+    """The arrays the loop fills (empty (0, …) ones where a variant has nothing to keep)."""
+    kept = n if keep_prior else 0
+    out = {
+        "q": np.empty((n, 4)), "bias": np.empty((n, 3)), "accel_bias": np.empty((n, 3)),
+        "M": np.zeros((n, 3, 3)), "P": np.empty((n, n_states, n_states)), "nis": np.empty(n),
+        "q_prior": np.empty((kept, 4)), "P_prior": np.empty((kept, n_states, n_states)),
+        "F": np.empty((kept, n_states, n_states)),
+        "mag_used": np.zeros(n if with_mag else 0, bool),
+        "mag_nis": np.full(n if with_mag else 0, np.nan),
+    }  # fmt: skip
+    if keep_prior:
+        out["q_prior"][0], out["P_prior"][0], out["F"][0] = q, P, np.eye(n_states)
+    return out
+
+
+def _run_reference(t, omega, f, mag, q, P, s, out):
+    """The recursion as a Python loop over the step functions (the readable reference)."""
+    b, beta = np.zeros(3), np.zeros(3)
+    M = np.zeros((3, 3)) if P.shape[0] == 18 else None
+    keep = out["q_prior"].shape[0] > 0
+    for k in range(t.size):
+        if k:  # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
+            noise = (s["gyro_noise"], s["bias_walk"], s["accel_bias_walk"], s["gyro_scale_std"])
+            q, b, P, F, _ = propagate(q, b, P, omega[k - 1], t[k] - t[k - 1], *noise)
+            if keep:
+                out["q_prior"][k], out["P_prior"][k], out["F"][k] = q, P, F
+        q, b, beta, M, P, out["nis"][k] = update(
+            q, b, beta, M, P, f[k], s["accel_noise"], s["g_mps2"], s["gate_cos"]
+        )
+        if mag is not None and (
+            s["mag_reference"] is None
+            or field_is_undisturbed(
+                q, mag[k], s["mag_reference"], s["mag_norm_tol"], s["mag_dip_tol"]
+            )
+        ):
+            q, b, beta, M, P, out["mag_nis"][k] = heading_update(
+                q, b, beta, M, P, mag[k], s["alpha0"], s["heading_var"]
+            )
+            out["mag_used"][k] = True
+        out["q"][k], out["bias"][k], out["accel_bias"][k], out["P"][k] = q, b, beta, P
+        if M is not None:
+            out["M"][k] = M
+
+
+def _run_compiled(t, omega, f, mag, q, P, s, out):
+    """The same recursion compiled (:func:`imulib._attitude_compiled.run`)."""
+    from . import _attitude_compiled as c  # lazy: numba only where the filter runs
+
+    par = np.zeros(c.N_PARAMETERS)
+    par[c.GYRO_NOISE], par[c.BIAS_WALK] = s["gyro_noise"], s["bias_walk"]
+    par[c.ACCEL_NOISE], par[c.ACCEL_BIAS_WALK] = s["accel_noise"], s["accel_bias_walk"]
+    par[c.GYRO_SCALE_STD], par[c.G] = s["gyro_scale_std"], s["g_mps2"]
+    par[c.GATE_COS] = -3.0 if s["gate_cos"] is None else s["gate_cos"]
+    par[c.ALPHA0], par[c.HEADING_VAR] = s.get("alpha0", 0.0), s["heading_var"]
+    if s["mag_reference"] is not None:
+        par[c.REF_NORM], par[c.REF_DIP] = s["mag_reference"]
+    par[c.NORM_TOL], par[c.DIP_TOL] = s["mag_norm_tol"], s["mag_dip_tol"]
+    c.run(t, np.ascontiguousarray(omega), np.ascontiguousarray(f),
+          np.zeros((0, 3)) if mag is None else np.ascontiguousarray(mag),
+          np.array(q, float), P, par, out["q"], out["bias"], out["accel_bias"], out["M"],
+          out["P"], out["nis"], out["q_prior"], out["P_prior"], out["F"], out["mag_used"],
+          out["mag_nis"])  # fmt: skip
