@@ -532,8 +532,10 @@ def _run_compiled(t, omega, f, mag, q, P, s, out):
     if s["mag_reference"] is not None:
         par[c.REF_NORM], par[c.REF_DIP] = s["mag_reference"]
     par[c.NORM_TOL], par[c.DIP_TOL] = s["mag_norm_tol"], s["mag_dip_tol"]
-    c.run(t, np.ascontiguousarray(omega), np.ascontiguousarray(f),
-          np.zeros((0, 3)) if mag is None else np.ascontiguousarray(mag),
-          np.array(q, float), P, par, out["q"], out["bias"], out["accel_bias"], out["M"],
-          out["P"], out["nis"], out["q_prior"], out["P_prior"], out["F"], out["mag_used"],
-          out["mag_nis"])  # fmt: skip
+    # writable C-ordered float copies: one compiled signature whatever the caller passes (a
+    # read-only or strided view from pandas would be another type, compiled again)
+    t, omega, f = (np.array(a, float, order="C") for a in (t, omega, f))
+    mag = np.zeros((0, 3)) if mag is None else np.array(mag, float, order="C")
+    names = ("q", "bias", "accel_bias", "M", "P", "nis", "q_prior", "P_prior", "F", "mag_used",
+             "mag_nis")  # fmt: skip
+    c.run(t, omega, f, mag, np.array(q, float), P.copy(), par, *(out[k] for k in names))
