@@ -187,6 +187,7 @@ def wiener_position(
     rest_s: float = 0.5,
     zupt_gate: float | None = None,
     keep_prior: bool = False,
+    compiled: bool = True,
 ) -> PositionResult:
     """Per-axis Wiener (constant-acceleration) filter with a leaked-gravity state and ZUPTs.
 
@@ -229,6 +230,10 @@ def wiener_position(
         detector, but the filter's own velocity says otherwise. None: no gate.
     keep_prior : bool
         Keep full covariances, predictions and transitions for :func:`smooth_position`.
+    compiled : bool
+        Run the recursion compiled (:mod:`imulib._navigation_compiled`, numba) or as the
+        Python loop over :mod:`imulib.kalman.core`'s steps (the readable reference; the two
+        agree to rounding, 1e-12).
 
     Returns
     -------
@@ -251,40 +256,72 @@ def wiener_position(
     P[:, 0, 0] = P[:, 1, 1] = 1e-6
     P[:, 2, 2] = accel_noise**2
     P[:, 3, 3] = leak[0] ** 2
-    xs, stds, nis = np.empty((n, m, 4)), np.empty((n, m, 4)), np.empty((n, m))
+    kept = n if keep_prior else 0  # the stored predictions: (0, …) arrays without keep_prior
+    out = {
+        "x": np.empty((n, m, 4)), "std": np.empty((n, m, 4)), "nis": np.empty((n, m)),
+        "applied": still.copy(), "rejected": np.zeros(n, bool), "P": np.empty((kept, m, 4, 4)),
+        "x_prior": np.empty((kept, m, 4)), "P_prior": np.empty((kept, m, 4, 4)),
+        "F": np.tile(np.eye(4), (kept, 1, 1, 1)),
+    }  # fmt: skip
     if keep_prior:
-        Ps, x_prior, P_prior = np.empty((n, m, 4, 4)), np.empty((n, m, 4)), np.empty((n, m, 4, 4))
-        x_prior[0], P_prior[0], Fs = x, P, np.tile(np.eye(4), (n, 1, 1, 1))
-    applied, rejected = still.copy(), np.zeros(n, bool)
+        out["x_prior"][0], out["P_prior"][0] = x, P
+    settings = {
+        "noise_var": np.array([accel_noise**2, zupt_std**2, still_accel_std**2]),
+        "gate_check": still & (t >= t[0] + rest_s), "zupt_gate": zupt_gate,
+        "Q_leak": _leak_step_var(leak[:-1], leak[1:], phi[:, None]),
+    }  # fmt: skip
+    run = _wiener_compiled if compiled else _wiener_reference
+    run(a, F3, Q3, phi, x, P, settings, out)
+    extra = {k: out[k] for k in ("P", "x_prior", "P_prior", "F")} if keep_prior else {}
+    return PositionResult(
+        t_s=t, x=out["x"], std=out["std"], zupt=out["applied"], nis=out["nis"],
+        zupt_rejected=out["rejected"], **extra,
+    )  # fmt: skip
+
+
+def _wiener_reference(a, F3, Q3, phi, x, P, s, out):
+    """The recursion of :func:`wiener_position` as a Python loop over the filter core's steps."""
+    n, m = a.shape
+    keep = out["P"].shape[0] > 0
+    applied, rejected = out["applied"], out["rejected"]
     F, Q, I = np.eye(4), np.zeros((m, 4, 4)), np.eye(4)
     # z = a + ℓ + v; the zero-velocity update's pseudo-measurements v = 0 and a = 0
-    H_a, R_a = np.array([[0.0, 0.0, 1.0, 1.0]]), np.array([[accel_noise**2]])
-    H_v, R_v = np.eye(4)[1:2], np.array([[zupt_std**2]])
-    H_acc, R_acc = np.eye(4)[2:3], np.array([[still_accel_std**2]])
+    H_a, R_a = np.array([[0.0, 0.0, 1.0, 1.0]]), s["noise_var"][0:1, None]
+    H_v, R_v = np.eye(4)[1:2], s["noise_var"][1:2, None]
+    H_acc, R_acc = np.eye(4)[2:3], s["noise_var"][2:3, None]
     zero = np.zeros((m, 1))
     for k in range(n):
         if k:  # F and Q of this sample's own interval (thesis eqs. 4.29, 4.31), every axis
             F[:3, :3], F[3, 3] = F3[k - 1], phi[k - 1]
-            Q[:, :3, :3], Q[:, 3, 3] = Q3[k - 1], _leak_step_var(leak[k - 1], leak[k], phi[k - 1])
+            Q[:, :3, :3], Q[:, 3, 3] = Q3[k - 1], s["Q_leak"][k - 1]
             x, P = core.predict(x, P, F, Q)
-            if keep_prior:
-                x_prior[k], P_prior[k], Fs[k, 0] = x, P, F
-        x, P, _, _, _, nis[k] = core.update(x, P, a[k][:, None], H_a, R_a, I)
-        if still[k] and zupt_gate is not None and t[k] >= t[0] + rest_s:
+            if keep:
+                out["x_prior"][k], out["P_prior"][k], out["F"][k, 0] = x, P, F
+        x, P, _, _, _, out["nis"][k] = core.update(x, P, a[k][:, None], H_a, R_a, I)
+        if s["gate_check"][k] and s["zupt_gate"] is not None:
             # the velocity innovation's NIS, summed over the axes, against the χ² gate
-            rejected[k] = core.innovation(x, P, zero, H_v, R_v)[2].sum() > zupt_gate
+            rejected[k] = core.innovation(x, P, zero, H_v, R_v)[2].sum() > s["zupt_gate"]
             applied[k] = not rejected[k]
         if applied[k]:
             x, P = core.update(x, P, zero, H_v, R_v, I)[:2]
             x, P = core.update(x, P, zero, H_acc, R_acc, I)[:2]
-        xs[k] = x
-        stds[k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
-        if keep_prior:
-            Ps[k] = P
-    extra = {"P": Ps, "x_prior": x_prior, "P_prior": P_prior, "F": Fs} if keep_prior else {}
-    return PositionResult(
-        t_s=t, x=xs, std=stds, zupt=applied, nis=nis, zupt_rejected=rejected, **extra
-    )
+        out["x"][k] = x
+        out["std"][k] = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
+        if keep:
+            out["P"][k] = P
+
+
+def _wiener_compiled(a, F3, Q3, phi, x, P, s, out):
+    """The same recursion compiled (:func:`imulib._navigation_compiled.run`)."""
+    from . import _navigation_compiled  # lazy: numba only where the filter runs
+
+    zupt_gate = -1.0 if s["zupt_gate"] is None else float(s["zupt_gate"])
+    a, F3, Q3, phi, Q_leak = (np.array(v, float, order="C") for v in (a, F3, Q3, phi, s["Q_leak"]))
+    _navigation_compiled.run(
+        a, F3, Q3, phi, Q_leak, s["gate_check"], zupt_gate, s["noise_var"],
+        x, P, out["x"], out["std"], out["nis"], out["applied"], out["rejected"], out["P"],
+        out["x_prior"], out["P_prior"], out["F"],
+    )  # fmt: skip
 
 
 def smooth_position(pos: PositionResult) -> PositionResult:

@@ -187,3 +187,70 @@ def test_wiener_position_equals_the_textbook_loop_with_zupts_and_a_gate():
     for i in range(4):  # each state on its own scale (m, m/s, m/s², m/s²)
         _close(pos.x[:, :, i], xs[:, :, i])
     _close(pos.P, Ps)
+
+
+@pytest.mark.parametrize("n, m", [(4, 1), (9, 3), (18, 3), (18, 1), (6, 2)])
+def test_the_compiled_core_is_the_numpy_core(n, m):
+    # kalman._core_compiled (plain loops, for the EKFs' compiled per-sample recursions) against
+    # kalman.core (NumPy), on random symmetric positive definite P, R and dense F, Q, H
+    from imulib.kalman import _core_compiled
+
+    rng = np.random.default_rng(n * 10 + m)
+    for _ in range(20):
+        A, B = rng.normal(size=(n, n)), rng.normal(size=(m, m))
+        P, R = A @ A.T + 0.1 * np.eye(n), B @ B.T + 0.1 * np.eye(m)
+        F, Q, H = rng.normal(size=(n, n)), np.diag(rng.uniform(0, 1, n)), rng.normal(size=(m, n))
+        nu = rng.normal(size=m)
+        _close(_core_compiled.propagate(P, F, Q), core.propagate(P, F, Q))
+        dx, P_new, nis = _core_compiled.correct(P, nu, H, R)
+        dx_ref, P_ref, _, _, nis_ref = core.correct(None, P, nu, H, R, np.eye(n))
+        _close(dx, dx_ref)
+        _close(P_new, P_ref)
+        assert nis == pytest.approx(float(nis_ref), rel=RTOL)
+        np.testing.assert_array_equal(P_new, P_new.T)  # symmetrised, as the NumPy core
+
+
+@pytest.mark.parametrize("gate", [16.27, None])
+@pytest.mark.parametrize("keep_prior", [True, False])
+def test_the_compiled_wiener_position_is_the_reference_loop(gate, keep_prior):
+    # navigation._wiener_compiled (numba) against wiener_position(..., compiled=False), the
+    # Python loop over kalman.core checked against the textbook above, on the same
+    # synthetic glide, and on a robot record's navigation-frame acceleration (imulib track)
+    import imulib
+    from imulib import attitude, columns, datasets, tracking, zupt
+
+    rng = np.random.default_rng(6)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.03, 600))])
+    push = np.where((t > 2.0) & (t < 2.5), 1.0, 0.0) - np.where((t > 2.5) & (t < 3.0), 1.0, 0.0)
+    push += np.where((t > 5.5) & (t < 6.0), 1.0, 0.0)
+    a = 0.05 * rng.normal(size=(t.size, 3)) + push[:, None] * [0.4, -0.2, 0.1]
+    leak = 0.02 + 0.01 * np.abs(np.sin(t))[:, None] * [1.0, 2.0, 0.5]
+    still = (t < 1.0) | ((t > 4.0) & (t < 5.0)) | ((t > 7.0) & (t < 7.5))
+    df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+    t_r = df["t_s"].to_numpy()
+    w, f = df[list(columns.GYRO)].to_numpy(), df[list(columns.ACCEL)].to_numpy()
+    att = attitude.attitude_ekf(t_r, w, f, **tracking.ATTITUDE_DEFAULTS)
+    cases = [
+        (t, a, {"leak_std": leak, "still": still, "jerk_psd": 0.8, "accel_noise": 0.05}),
+        (t_r, navigation.nav_acceleration(att, f),
+         {"leak_std": navigation.leaked_gravity_std(att), "still": zupt.detect_still(t_r, w, f)}),
+    ]  # fmt: skip
+    for time_s, accel, options in cases:
+        fast, slow = (
+            navigation.wiener_position(
+                time_s, accel, zupt_gate=gate, keep_prior=keep_prior, compiled=c, **options
+            )  # fmt: skip
+            for c in (True, False)
+        )
+        np.testing.assert_array_equal(fast.zupt, slow.zupt)
+        np.testing.assert_array_equal(fast.zupt_rejected, slow.zupt_rejected)
+        assert slow.zupt.any()
+        if time_s is t:  # the glide: the gate refuses its ZUPTs
+            assert slow.zupt_rejected.any() == (gate is not None)
+        for i in range(4):
+            _close(fast.x[:, :, i], slow.x[:, :, i])
+            _close(fast.std[:, :, i], slow.std[:, :, i])
+        _close(fast.nis, slow.nis)
+        if keep_prior:
+            for name in ("P", "x_prior", "P_prior", "F"):
+                _close(getattr(fast, name), getattr(slow, name))
