@@ -10,12 +10,12 @@ import math
 import numpy as np
 import pandas as pd
 
-from . import quaternion
+from . import quaternion, scoring
 from .attitude import AttitudeResult, attitude_ekf, tilt_error
 from .columns import ACCEL, GYRO, MAG, TRUTH_POSITION, TRUTH_QUATERNION
 from .magnetometer import MagCalibration, fit_ellipsoid, reference_field
 from .navigation import leaked_gravity_std, nav_acceleration, smooth_position, wiener_position
-from .scoring import best_shift, chi2_mean_bounds
+from .scoring import chi2_mean_bounds
 from .smoothing import smooth_attitude
 from .truth import truth_in_nav_frame, truth_latency, truth_ok
 from .zupt import detect_still
@@ -249,7 +249,7 @@ REFERENCE = (
 )
 
 
-def track_command(df, *, plot=False, title="", calibration=None, **options):
+def track_command(df, *, plot=False, title="", calibration=None, best_shift=True, **options):
     """What ``imulib track`` computes: :func:`track`, its summary and, optionally, its figure.
 
     ``options`` go to :func:`track`. With truth columns the summary scores the run three ways,
@@ -257,6 +257,8 @@ def track_command(df, *, plot=False, title="", calibration=None, **options):
     (with ``calibration``; measured on other records), and at the best constant shift of
     :data:`imulib.scoring.SHIFT_GRID_S` (a diagnostic: fitted against this record's truth). The
     top-level scores are the calibration's clock if there is one, else the file's.
+    ``best_shift=False`` leaves the third out (its 81 slerps of the truth cost more than the
+    filter; ``imulib track`` prints it only with ``--json``).
 
     Returns
     -------
@@ -286,12 +288,13 @@ def track_command(df, *, plot=False, title="", calibration=None, **options):
             scores["calibration_clock"]["clock"] = (
                 f"truth at t - {lat:.3f} s: the calibration file's latency (other records)"
             )
-        shift, rms = best_shift(df, att.q)
-        scores["best_shift"] = {
-            "shift_s": shift, "tilt_rms_deg": rms,
-            "clock": "the best constant shift in [-0.2, 0.2] s (5 ms grid), fitted against "
-            "this record's truth: a diagnostic for comparing filters, not a headline",
-        }  # fmt: skip
+        if best_shift:
+            shift, rms = scoring.best_shift(df, att.q)
+            scores["best_shift"] = {
+                "shift_s": shift, "tilt_rms_deg": rms,
+                "clock": "the best constant shift in [-0.2, 0.2] s (5 ms grid), fitted against "
+                "this record's truth: a diagnostic for comparing filters, not a headline",
+            }  # fmt: skip
         headline = scores.get("calibration_clock", scores["file_clock"])
         summary |= headline
         summary["reference"] = REFERENCE

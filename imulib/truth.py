@@ -57,12 +57,12 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
     With ``latency_s`` (:func:`truth_latency`) the truth is taken at t − τ (slerp for the
     orientation, linear for the position, held at the ends).
     """
-    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for the truth
-
     t, ok = df["t_s"].to_numpy(float), truth_ok(df)
     q = df[list(TRUTH_QUATERNION)].to_numpy(float)
     p = df[list(TRUTH_POSITION)].to_numpy(float)
     if latency_s:
+        from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for a shift
+
         tq = np.clip(t - latency_s, t[ok][0], t[ok][-1])
         slerp = Slerp(t[ok], Rotation.from_quat(q[ok][:, [1, 2, 3, 0]]))
         q = slerp(tq).as_quat()[:, [3, 0, 1, 2]]

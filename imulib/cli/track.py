@@ -79,7 +79,7 @@ def add_parser(sub) -> None:
 
 
 def run(args):
-    from .. import track_inputs, tracking
+    from .. import tracking  # lazy, as track_inputs below: a run imports only what it uses
 
     inputs = [args.file, *args.noise_from, *([args.calibration] if args.calibration else [])]
     out = check_outputs(args, inputs, output=(args.output, FIGURE_FORMATS),
@@ -87,6 +87,8 @@ def run(args):
                         write_calibration=(args.write_calibration, (".json",)))  # fmt: skip
     df = read_input(args.file, args)
     sampling = report_input(df, args)
+    if args.calibration or args.noise_from or out["write_calibration"]:
+        from .. import track_inputs  # SciPy's linalg and rotations: only for these options
     try:
         calibration = (
             track_inputs.read_calibration(input_file(args.calibration))
@@ -102,6 +104,7 @@ def run(args):
             df, plot=out["output"] is not None, title=Path(args.file).name,
             calibration=calibration, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
             zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
+            best_shift=args.json,
         )  # fmt: skip
         fitted = (
             track_inputs.fit_calibration(df, str(args.file)) if out["write_calibration"] else None
