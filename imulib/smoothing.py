@@ -56,7 +56,7 @@ def smoother_gains(P_filt, P_pred, F) -> np.ndarray:
     return C
 
 
-def rts_smooth(x_filt, P_filt, x_pred, P_pred, F):
+def rts_smooth(x_filt, P_filt, x_pred, P_pred, F, *, compiled: bool = True):
     """RTS smoother of a linear Kalman filter's results (module docstring).
 
     Parameters
@@ -70,6 +70,9 @@ def rts_smooth(x_filt, P_filt, x_pred, P_pred, F):
         Predictions x_{k|k−1}, P_{k|k−1} (index 0 unused).
     F : (N, …, n, n) array_like
         Transition from sample k−1 to k (index 0 unused).
+    compiled : bool
+        Run the backward pass compiled (:mod:`imulib._smoothing_compiled`, numba) or as the
+        Python loop below it (the readable reference; the two agree to rounding).
 
     Returns
     -------
@@ -80,6 +83,15 @@ def rts_smooth(x_filt, P_filt, x_pred, P_pred, F):
     P_filt, P_pred = np.asarray(P_filt, float), np.asarray(P_pred, float)
     C = smoother_gains(P_filt, P_pred, F)
     x_s, P_s = x_filt.copy(), P_filt.copy()
+    if compiled:
+        from ._smoothing_compiled import rts_backward  # lazy: numba only where it runs
+
+        N = x_s.shape[0]  # (N, …, n) as (N, B, n): B filters side by side
+        flat = [np.array(a, float, order="C").reshape(N - i, -1, *a.shape[-d:])
+                for a, i, d in ((x_s, 0, 1), (P_s, 0, 2), (x_pred, 0, 1), (P_pred, 0, 2),
+                                (np.broadcast_to(C, P_pred[1:].shape), 1, 2))]  # fmt: skip
+        rts_backward(*flat)
+        return flat[0].reshape(x_s.shape), flat[1].reshape(P_s.shape)
     for k in range(len(x_filt) - 2, -1, -1):
         x_s[k] += (C[k] @ (x_s[k + 1] - x_pred[k + 1])[..., None])[..., 0]
         P_s[k] += C[k] @ (P_s[k + 1] - P_pred[k + 1]) @ np.swapaxes(C[k], -1, -2)
@@ -90,21 +102,36 @@ def rts_smooth(x_filt, P_filt, x_pred, P_pred, F):
 quat_log = quaternion.log
 
 
-def smooth_attitude(att):
+def smooth_attitude(att, *, compiled: bool = True):
     """Fixed-interval smoother of an :func:`imulib.attitude.attitude_ekf` run.
 
     The run must have been made with ``keep_prior=True`` (its predictions and transitions).
     Returns an :class:`imulib.attitude.AttitudeResult` of the same shape whose q, biases and
-    P are the smoothed ones (NIS and gate flags are the filter's).
+    P are the smoothed ones (NIS and gate flags are the filter's). ``compiled``: the backward
+    pass compiled (:mod:`imulib._smoothing_compiled`) or the Python reference loop.
     """
     if att.q_prior is None:
         raise ValueError("the attitude run has no stored predictions: run it with keep_prior=True")
-    n_states = att.P.shape[1]
     C = smoother_gains(att.P, att.P_prior, att.F)
-    # rotation part of x_{k+1|N} ⊖ x_{k+1|k}; the prediction keeps b, β and M
-    conj = quaternion.conjugate(att.q_prior)
     q_s, b_s, beta_s = att.q.copy(), att.bias.copy(), att.accel_bias.copy()
     M_s, P_s = att.accel_scale.copy(), att.P.copy()
+    if compiled:
+        from ._smoothing_compiled import attitude_backward  # lazy: numba only where it runs
+
+        arrays = [q_s, b_s, beta_s, M_s, P_s, att.q_prior, att.bias, att.accel_bias,
+                  att.accel_scale, att.P_prior, C]  # fmt: skip
+        attitude_backward(*(np.array(a, float, order="C") if i > 4 else a
+                            for i, a in enumerate(arrays)))  # fmt: skip
+    else:
+        _smooth_attitude_reference(att, C, q_s, b_s, beta_s, M_s, P_s)
+    return dataclasses.replace(att, q=q_s, bias=b_s, accel_bias=beta_s, accel_scale=M_s, P=P_s)
+
+
+def _smooth_attitude_reference(att, C, q_s, b_s, beta_s, M_s, P_s):
+    """The backward pass of :func:`smooth_attitude` as a Python loop, in place of q_s … P_s."""
+    n_states = P_s.shape[1]
+    # rotation part of x_{k+1|N} ⊖ x_{k+1|k}; the prediction keeps b, β and M
+    conj = quaternion.conjugate(att.q_prior)
     d = np.empty(n_states)
     for k in range(len(q_s) - 2, -1, -1):
         d[:3] = quaternion.log(quaternion.multiply_single(conj[k + 1], q_s[k + 1]))
@@ -120,4 +147,3 @@ def smooth_attitude(att):
         if n_states > 9:
             M_s[k] += dx[9:].reshape(3, 3)
         P_s[k] += C[k] @ (P_s[k + 1] - att.P_prior[k + 1]) @ C[k].T
-    return dataclasses.replace(att, q=q_s, bias=b_s, accel_bias=beta_s, accel_scale=M_s, P=P_s)

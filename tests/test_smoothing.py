@@ -164,3 +164,31 @@ def test_smoothed_position_between_two_stops_is_tighter_than_the_filtered():
     np.testing.assert_allclose(smooth.x[-1], pos.x[-1])
     true_x = 0.25 * 1.0  # closed form: 0.5·0.5·1² up, then decelerated over the same second
     assert smooth.position[mid, 0] == pytest.approx(true_x * 1.75, abs=0.05)
+
+
+@pytest.mark.parametrize("accel_scale_std", [0.0, 0.02])
+def test_the_compiled_smoothers_are_the_reference_loops(accel_scale_std):
+    # smoothing's compiled backward passes (numba) against their Python loops (compiled=False),
+    # on a robot record (MPU9150 path 1, imulib track's settings, 9 and 18 states) and its
+    # position filter with ZUPTs; 1e-12 of each array's largest value
+    import imulib
+    from imulib import columns, datasets, tracking, zupt
+
+    df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+    t = df["t_s"].to_numpy()
+    w, f = df[list(columns.GYRO)].to_numpy(), df[list(columns.ACCEL)].to_numpy()
+    options = tracking.ATTITUDE_DEFAULTS | {"accel_scale_std": accel_scale_std}
+    att = attitude.attitude_ekf(t, w, f, keep_prior=True, **options)
+    fast, slow = (smoothing.smooth_attitude(att, compiled=c) for c in (True, False))
+    for name in ("q", "bias", "accel_bias", "accel_scale", "P"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max(), name
+    assert np.abs(slow.q - att.q).max() > 1e-3  # the smoother did move the estimate
+    pos = navigation.wiener_position(
+        t, navigation.nav_acceleration(att, f), leak_std=navigation.leaked_gravity_std(att),
+        still=zupt.detect_still(t, w, f), keep_prior=True,
+    )  # fmt: skip
+    fast, slow = (smoothing.rts_smooth(pos.x, pos.P, pos.x_prior, pos.P_prior, pos.F, compiled=c)
+                  for c in (True, False))  # fmt: skip
+    for a, b in zip(fast, slow, strict=True):
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
