@@ -130,6 +130,10 @@ GOALS = (
      lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]),
     *((f"read-log-overhead-{fmt}", "overhead", "output + a constant: growth ≤ 1 MB",
        lambda r: r["growth_mb"] <= 1.0) for fmt in _FORMAT_LINES),
+    # issue 23 (numba's cache warm)
+    ("track-causal-ekf", "samples/s", "≥ 50,000 samples/s",
+     lambda r: r["samples_per_s"] >= 50_000),
+    ("track-command", "wall", "< 1 s, imports included", lambda r: r["seconds"] < 1.0),
 )  # fmt: skip
 
 
@@ -157,6 +161,10 @@ def _measured(measure, name, r) -> str:
         return f"{r['ratio']:.2f}×"
     if measure == "time":
         return f"{r['seconds'] / r['reference_seconds']:.2f}× the time"
+    if measure == "samples/s":
+        return f"{r['samples_per_s']:,.0f} samples/s"
+    if measure == "wall":
+        return f"{r['seconds']:.2f} s (cold cache {r['cold_s']:.1f} s)"
     if measure == "seconds":
         return f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB"
     return f"{r['overhead_small_mb']:.1f} → {r['overhead_large_mb']:.1f} MB ({r['growth_mb']:+.2f})"
@@ -519,10 +527,13 @@ def track_cases():
     """Issue 23's speed goals on a robot record (MPU9150 path 1, 3,352 samples, 30.8 s).
 
     * ``track-causal-ekf``: the causal attitude EKF of ``imulib track`` (samples/s goal:
-      50,000) against x-io Fusion's AHRS (C, per-sample Δt) on the same samples; max rel diff is
+      50,000), compiled with numba, cache warm (a first call loads it; ``first_call_s``),
+      against x-io Fusion's AHRS (C, per-sample Δt) on the same samples; max rel diff is
       the two filters' tilt-RMS difference relative to Fusion's (file clock, tool truth).
+      ``reference_loop_s``: the same filter as the Python loop over its step functions.
     * ``track-command``: the whole ``imulib track`` (a fresh ``python -m imulib`` process,
-      imports included) against the goal of 1 s.
+      imports included) against the goal of 1 s, numba's cache warm (one untimed run first);
+      ``cold_s``: one run with an empty numba cache (NUMBA_CACHE_DIR), which compiles.
     """
     import imufusion
 
@@ -534,7 +545,9 @@ def track_cases():
     t = df["t_s"].to_numpy()
     w, f = df[list(columns.GYRO)].to_numpy(), df[list(columns.ACCEL)].to_numpy()
     options = tracking.ATTITUDE_DEFAULTS
-    ekf_s, att = best_of(lambda: attitude.attitude_ekf(t, w, f, **options), 3)
+    first_s, _ = best_of(lambda: attitude.attitude_ekf(t, w, f, **options), 1)
+    ekf_s, att = best_of(lambda: attitude.attitude_ekf(t, w, f, **options), 5)
+    loop_s, _ = best_of(lambda: attitude.attitude_ekf(t, w, f, compiled=False, **options), 1)
 
     def fusion():  # chapter 6's settings: gain 0.5, acceleration rejection 10°, NWU
         ahrs = imufusion.Ahrs()
@@ -555,17 +568,28 @@ def track_cases():
     fusion_s, q_fusion = best_of(fusion, 3)
     rms = [scoring.tilt_rms_at_shifts(df, q, [0.0])[0] for q in (att.q, q_fusion)]
     rows = [row("track-causal-ekf", t.size, ekf_s, fusion_s, abs(rms[0] - rms[1]) / rms[1],
-                "x-io Fusion AHRS, per-sample dt", samples_per_s=t.size / ekf_s)]  # fmt: skip
+                "x-io Fusion AHRS, per-sample dt; numba cache warm",
+                samples_per_s=t.size / ekf_s, first_call_s=first_s,
+                reference_loop_s=loop_s)]  # fmt: skip
     out = HERE / "track-bench.csv"
     argv = [sys.executable, "-m", "imulib", "track", str(path), "--format", "robot-mat",
             "--sensor", "MPU9150", "--csv", str(out), "--force", "--quiet"]  # fmt: skip
-    times = []
-    for _ in range(3):
+
+    def command(env=None):
         t0 = time.perf_counter()
-        subprocess.run(argv, check=True, capture_output=True)
-        times.append(time.perf_counter() - t0)
+        subprocess.run(argv, check=True, capture_output=True, env=env)
+        return time.perf_counter() - t0
+
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        cold = command(os.environ | {"NUMBA_CACHE_DIR": cache})
+    command()  # warms numba's own cache
+    times = [command() for _ in range(5)]
     out.unlink()
-    rows.append(row("track-command", t.size, min(times), 1.0, 0.0, "goal: 1 s, imports included"))
+    rows.append(row("track-command", t.size, min(times), 1.0, 0.0,
+                    "goal: 1 s, imports included; numba cache warm", cold_s=cold))  # fmt: skip
     return rows
 
 
