@@ -51,6 +51,10 @@ field in navigation axes, m_n = R(q) m, is measured against its direction α₀ 
 the heading error, and the tilt error's leak of the vertical field into the horizontal); a gate
 (:func:`field_is_undisturbed`) skips samples whose norm or dip angle strays from calibrated values.
 
+The step functions above are the filter as the chapter teaches it; :func:`attitude_ekf` runs the
+same recursion compiled by numba (:mod:`imulib._attitude_compiled`: some 30 times faster than
+the loop over them, which ``compiled=False`` still runs and the tests compare it with).
+
 References
 ----------
 J. Solà, "Quaternion kinematics for the error-state Kalman filter", arXiv:1711.02508 (2017).
@@ -420,9 +424,10 @@ def attitude_ekf(
     g_mps2 : float
         Gravity magnitude, m/s².
     compiled : bool
-        Run the recursion compiled (:mod:`imulib._attitude_compiled`, numba: ≈ 100 times
-        faster) or as the Python loop over :func:`propagate`, :func:`update` and
-        :func:`heading_update` (the readable reference; the two agree to rounding, 1e-12).
+        Run the recursion compiled (:mod:`imulib._attitude_compiled`, numba: 3,352 samples in
+        0.014 s instead of 0.45 s) or as the Python loop over :func:`propagate`,
+        :func:`update` and :func:`heading_update` (the readable reference; the two agree to
+        rounding, 1e-12).
 
     Returns
     -------

@@ -19,7 +19,9 @@ machine vibrates), velocity and acceleration are measured as 0, which also measu
 Position is never measured, so its σ keeps growing between stops.
 
 The loop steps :mod:`imulib.kalman.core`'s predict and update itself rather than calling
-:func:`imulib.kalman.run`: the zero-velocity pseudo-measurements come and go mid-record.
+:func:`imulib.kalman.run`: the zero-velocity pseudo-measurements come and go mid-record. It runs
+compiled by numba (:mod:`imulib._navigation_compiled`, the filter core's compiled steps);
+``wiener_position(..., compiled=False)`` runs the readable Python loop the tests compare it with.
 
 References
 ----------

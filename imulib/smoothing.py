@@ -19,6 +19,10 @@ states, taken at the predicted nominal state; C_k maps it onto the error state a
 which is applied to the filtered nominal state as the filter's own update is (q ⊗ Exp(δθ))
 (the multiplicative EKF smoother of Markley & Crassidis 2014, §6.2, to first order).
 
+The gains are one batched solve; the backward passes run compiled by numba
+(:mod:`imulib._smoothing_compiled`), and ``compiled=False`` runs the Python loops below, the
+readable reference the tests compare them with.
+
 References
 ----------
 H. E. Rauch, F. Tung, C. T. Striebel, "Maximum likelihood estimates of linear dynamic
