@@ -151,6 +151,18 @@ WHY_MISSED = {
         "lagged sums of level 0 instead of three differenced sequences per τ. Splitting the "
         "short lags into cache-sized pieces was measured and did not pay."
     ),
+    "track-command": (
+        "Profile (in-process, numba cache warm, 2 cores at load 2-5, so about twice an idle "
+        "machine): numpy 0.15 s, pandas 0.26 s (read_log's DataFrame), scipy.io 0.19 s (the "
+        ".mat reader), scipy.linalg 0.13 s (imported by imulib.kalman's exact and steady, "
+        "which every import of imulib.kalman.core loads), numba's import 0.25-0.43 s and its "
+        "first call 0.3-0.5 s (loading its registries and the cached machine code), the run "
+        "itself 0.2 s (the two compiled filters 0.03 s, the CSV 0.18 s). The filters cost "
+        "almost nothing now; what is left is start-up: numba's own fixed cost is what the "
+        "Python loops over the step functions cost on 3,000 samples (0.45 s + 0.25 s), so at "
+        "this record length the compiled filters pay only with records several times longer. "
+        "Cutting further: imulib.kalman importing scipy.linalg where exact/steady use it."
+    ),
 }
 
 
