@@ -175,3 +175,38 @@ def test_track_missing_gyro_columns_is_an_error(tmp_path):
     pd.DataFrame({"t_s": [0.0, 0.01], "ax_mps2": [0.0, 0.0]}).to_csv(csv, index=False)
     r = _run("track", csv, "--csv", tmp_path / "out.csv")
     assert r.returncode == 1 and "gx_rads" in r.stderr
+
+
+def test_track_imports_only_what_its_run_uses(tmp_path):
+    # a plain run (no --calibration/--noise-from/--write-calibration, no --json) loads neither
+    # track_inputs (SciPy's linalg.polar and rotations) nor SciPy's rotations for the
+    # best-shift diagnostic; numba only once a filter runs. A fresh process: issue 23's
+    # "don't import what a run does not need".
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from imulib import cli\n"
+        "try:\n"
+        "    cli.main(sys.argv[1:])\n"
+        "finally:\n"
+        "    names = ('imulib.track_inputs', 'scipy.spatial', 'numba')\n"
+        "    print(*[n in sys.modules for n in names])\n"
+    )
+    argv = ["track", str(datasets.path("robot-mpu9150-path1")), "--format", "robot-mat",
+            "--sensor", "MPU9150", "--csv", str(tmp_path / "o.csv"), "--quiet"]  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True)
+    assert r.stdout.split() == ["False", "False", "True"], r.stderr
+
+
+def test_track_command_without_the_best_shift_keeps_its_headline():
+    # best_shift=False (imulib track without --json) leaves out only the diagnostic
+    from imulib import tracking
+
+    df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+    full, table, _ = tracking.track_command(df)
+    lean, lean_table, _ = tracking.track_command(df, best_shift=False)
+    assert "best_shift" in full["scores"] and "best_shift" not in lean["scores"]
+    assert lean["tilt_rms_deg"] == full["tilt_rms_deg"]
+    pd.testing.assert_frame_equal(lean_table, table)
