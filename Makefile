@@ -8,6 +8,7 @@
 #   make manifest  record the current figures as the reference (after an intended change;
 #                  one smaller than the figure tolerance needs `make figures REWRITE=1` first)
 #   make bench     benchmarks against filterpy/allantools -> benchmarks/results.json
+#   make warm      compile imulib's loops into numba's cache (figures and test do it first)
 #   make html      the student book site (no answers) in build/site, from the executed chapters
 #   make html-teacher  the same with the answers, in build/site-teacher
 #   make handout   student copies of the chapters without the answers, in build/handout
@@ -43,7 +44,7 @@ override export JUPYTER_PLATFORM_DIRS := 1
 # "imulib" kernel registered for the user (by `make lab` in another checkout, say).
 override export JUPYTER_PATH := $(CURDIR)/$(VENV)/share/jupyter
 
-.PHONY: all env figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout pdf chapter bench
+.PHONY: all env warm figures test test-chapters test-units lint unit nbval lab data clean manifest lock html html-teacher handout pdf chapter bench
 
 all: figures
 
@@ -67,7 +68,12 @@ override LAB_SETUP = mkdir -p $(VENV)/share/jupyter/lab/settings && \
 data: $(STAMP)
 	$(PY) -m imulib.datasets --verify
 
-figures: $(STAMP) data
+# numba compiles imulib's loops once into its cache before anything runs them side by side
+# (imulib/tooling/warm.py; a few seconds when the cache is warm).
+warm: $(STAMP)
+	$(PY) -m imulib.tooling.warm
+
+figures: $(STAMP) data warm
 	$(PY) -m imulib.tooling.notebooks run "--jobs=$$JOBS" "--rewrite=$$REWRITE" $(NOTEBOOKS)
 	@$(PY) -m imulib.tooling.figures check || echo "(a changed parameter changes figures; after an intended change: make manifest)"
 
@@ -82,11 +88,11 @@ lint: $(STAMP)
 override NBVAL := --nbval --nbval-sanitize-with notebooks/sanitize.cfg --nbval-kernel-name $(KERNEL)
 
 # The unit tests alone (the figure regression then executes the chapters itself).
-unit: $(STAMP) data
+unit: $(STAMP) data warm
 	$(VENV)/bin/pytest tests
 
 # The chapters alone under nbval (their figures go to build/test/, see tests/conftest.py).
-nbval: $(STAMP) data
+nbval: $(STAMP) data warm
 	$(VENV)/bin/pytest $(NBVAL) -p no:cacheprovider $(NOTEBOOKS)
 
 # Two pytest sessions side by side, one per core: the chapters under nbval, executed once, with
@@ -99,11 +105,11 @@ test: lint $(STAMP) data
 # Each session ends with its ten slowest tests: where the time of `make test` goes.
 DURATIONS := --durations=10 --durations-min=1
 
-test-chapters: $(STAMP) data
+test-chapters: $(STAMP) data warm
 	@mkdir -p build/pytest
 	$(VENV)/bin/pytest $(NBVAL) $(DURATIONS) -p no:cacheprovider --basetemp=build/pytest/chapters $(NOTEBOOKS) tests/test_figure_regression.py
 
-test-units: $(STAMP) data
+test-units: $(STAMP) data warm
 	@mkdir -p build/pytest
 	$(VENV)/bin/pytest $(DURATIONS) --basetemp=build/pytest/units --ignore=tests/test_figure_regression.py tests
 
