@@ -276,8 +276,10 @@ def test_cluster_noise_id_from_the_phase_equals_the_sequence_rule():
 def test_stream_integrates_counts_in_float64_exactly(monkeypatch, tmp_path):
     # An int16 phase is a sum of integers, exact in float64 below 2**53: the float64 path and
     # the int64 one (forced by lowering the bound) must give the same numbers to the bit.
+    # (The NumPy phase-window path; the compiled one is compared with it in test_allan_stream.)
     from imulib.allan import stream
 
+    monkeypatch.setattr(stream, "COMPILED_COUNTS", False)
     counts = np.random.default_rng(14).integers(-3000, 3000, 40_000).astype(np.int16)
     path = tmp_path / "counts.npy"
     np.save(path, counts)

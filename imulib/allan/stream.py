@@ -396,15 +396,30 @@ def adev_stream(
             if progress is not None:
                 progress(min(done[0] / work_total, 1.0))
 
-        phase.scan(tick)
-        return _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick)
+        if _compiled_counts(src.dtype, N):
+            sums = _CountsPass(src, ms, C, phase.scale).run(progress)
+        else:
+            phase.scan(tick)
+            sums = _stream_pass(phase, ms, n_blocks, tick)
+        return finish(
+            m=ms,
+            sumsq=sums[0],
+            n_terms=N + 1 - 2 * ms,
+            ids=sums[1],
+            n_samples=N,
+            rate_hz=rate,
+            unit=unit,
+            ci=ci,
+            confidence=confidence,
+            overlapping=True,
+        )
     finally:
         src.close()
 
 
-def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> AllanDeviation:
-    """The second pass: every τ's sum of squared second differences and noise-identification
-    points, a block of ``phase.C`` samples at a time (:class:`_LagSums`)."""
+def _stream_pass(phase, ms, n_blocks, tick) -> tuple[np.ndarray, list]:
+    """The second pass: every τ's sum of squared second differences and noise type, a block
+    of ``phase.C`` samples at a time (:class:`_LagSums`)."""
     lags = _LagSums(phase, ms)
     # The τ of one block are independent: two threads (NumPy releases the GIL in its loops)
     # nearly halve the wall time. Each τ's block sums are still added in block order, so the
@@ -424,18 +439,7 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
     for m in lags.large:
         pm = np.concatenate(lags.multiples[m])
         lags.accs[m].add(np.diff(pm)[: phase.N // m])
-    return finish(
-        m=ms,
-        sumsq=np.array([lags.sumsq[int(m)] for m in ms]),
-        n_terms=phase.N + 1 - 2 * ms,
-        ids=[lags.accs[int(m)].alpha() for m in ms],
-        n_samples=phase.N,
-        rate_hz=rate,
-        unit=unit,
-        ci=ci,
-        confidence=confidence,
-        overlapping=True,
-    )
+    return np.array([lags.sumsq[int(m)] for m in ms]), [lags.accs[int(m)].alpha() for m in ms]
 
 
 class _LagSums:
@@ -520,3 +524,141 @@ class _LagSums:
         v -= B
         v += A
         return dot(v, v)
+
+
+#: Integer records go through the compiled one-pass loop of :mod:`._stream_kernel`; False
+#: sends them through the phase-window implementation above (its readable counterpart).
+COMPILED_COUNTS = True
+
+
+def _compiled_counts(dtype: np.dtype, n: int) -> bool:
+    """Whether a record of ``n`` samples of ``dtype`` goes through the compiled loop: integer
+    counts whose phase, and so every second difference of it, is exact in float64."""
+    if not COMPILED_COUNTS or dtype.kind not in "iu":
+        return False
+    info = np.iinfo(dtype)
+    return n * (int(info.max) - int(info.min)) < EXACT_IN_FLOAT64
+
+
+class _CountsPass:
+    """One pass over an integer record: every τ's sum of squares and noise-identification
+    sums from the compiled loops of :mod:`._stream_kernel`, a block of C samples at a time.
+
+    The phase buffer of a block holds its window (the phase from C samples before the block
+    to its end, which serves every lag m and 2m up to C) and one row per longer distinct lag
+    with the phase that far behind the block, built from the counts read there again (for
+    octave τ, 10 rows serve the 9 long τ). Before the record the centred counts are zero
+    (raw: mu0, the rounded mean of the first chunk). Two phase buffers alternate: the main
+    thread reads the next block and builds its phase while two threads run the τ, split in
+    two groups of about equal work, on the current one.
+    """
+
+    def __init__(self, src, ms: np.ndarray, C: int, scale: float) -> None:
+        self.src, self.N, self.C, self.scale = src, src.n, C, scale
+        self.ms = ms.astype(np.int64)
+        first = src.read(0, min(C, self.N))
+        self.mu0 = int(np.rint(first.astype(np.float64).mean()))
+        self.far = sorted({int(o) for m in self.ms for o in (m, 2 * m) if o > C})
+        rows = 1 + len(self.far)
+        self.raw = np.empty(rows * C, dtype=src.dtype)
+        self.raw_start = np.arange(rows, dtype=np.int64) * C
+        # Row 0 is the window P[j0 - C .. j0 + C]; row r ≥ 1 is P[j0 - o_r .. j0 - o_r + C].
+        self.P_start = np.array([C] + [2 * C + 1 + r * (C + 1) for r in range(rows - 1)])
+        self.phases = [np.zeros(2 * C + 1 + (rows - 1) * (C + 1)) for _ in range(2)]
+        self.carry = np.zeros(rows, dtype=np.int64)
+        # The τ in two groups of about equal work: every sample, plus the noise
+        # identification at every m-th one (about 6 samples' worth).
+        cost = self.N + 6.0 * self.N / self.ms
+        groups: list[list[int]] = [[], []]
+        for q in np.argsort(-cost, kind="stable"):
+            load = [sum(cost[i] for i in g) for g in groups]
+            groups[int(np.argmin(load))].append(int(q))
+        self.groups = [np.array(sorted(g), dtype=np.int64) for g in groups if g]
+
+    def _base(self, o: int) -> int:
+        """Where P[p − o] of the block's first leading index p = j0 + 1 sits in its buffer."""
+        if o <= self.C:
+            return self.C + 1 - o
+        return int(self.P_start[1 + self.far.index(o)]) + 1
+
+    def _next(self, kernel, blk: int, prev: np.ndarray | None, n_prev: int) -> int:
+        """Read block ``blk`` and build its phase (history from ``prev``); its sample count."""
+        C, N = self.C, self.N
+        j0 = blk * C
+        n = min(C, N - j0)
+        self._read(j0, j0 + n, self.raw[:n])
+        for r, o in enumerate(self.far, start=1):
+            a, row = j0 - o, self.raw[r * C : r * C + n]
+            pad = min(max(0, -a), n)
+            row[:pad] = self.mu0
+            if pad < n:
+                self._read(a + pad, a + n, row[pad:])
+        P = self.phases[blk % 2]
+        hist_from = P[:0] if prev is None else prev[n_prev : n_prev + C + 1]
+        kernel.build_phase(self.raw, self.raw_start, P, self.P_start, self.carry, n, self.mu0,
+                           hist_from, P[: hist_from.size])  # fmt: skip
+        return n
+
+    def _read(self, a: int, b: int, out: np.ndarray) -> None:
+        got = self.src.read(a, b, out)
+        if not np.shares_memory(got, out):
+            out[...] = got
+
+    def run(self, progress) -> tuple[np.ndarray, list]:
+        from . import _stream_kernel as kernel
+
+        N, C = self.N, self.C
+        n_blocks = -(-N // C)
+        parts = []
+        for g in self.groups:
+            ms = self.ms[g]
+            base1 = np.array([self._base(int(m)) for m in ms], dtype=np.int64)
+            base2 = np.array([self._base(int(2 * m)) for m in ms], dtype=np.int64)
+            state = np.zeros((ms.size, kernel.N_STATE))
+            parts.append((ms, base1, base2, state, np.empty(C)))
+        n = self._next(kernel, 0, None, 0)
+        with ThreadPoolExecutor(max_workers=len(parts)) as pool:
+            for blk in range(n_blocks):
+                P = self.phases[blk % 2]
+                jobs = [
+                    pool.submit(kernel.lag_block, P, C + 1, b1, b2, ms, n, blk * C, N, state, work)
+                    for ms, b1, b2, state, work in parts
+                ]  # fmt: skip
+                n_next = self._next(kernel, blk + 1, P, n) if blk + 1 < n_blocks else 0
+                for job in jobs:
+                    job.result()
+                n = n_next
+                if progress is not None:
+                    progress((blk + 1) / n_blocks)
+        return self._results(parts, kernel.STATE)
+
+    def _results(self, parts, fields) -> tuple[np.ndarray, list]:
+        sumsq, ids = {}, {}
+        scale = self.scale
+        for ms, _, _, state, _ in parts:
+            for m, row in zip(ms.tolist(), state, strict=True):
+                v = dict(zip(fields, row.tolist(), strict=True))
+                sumsq[m] = v["sumsq"] * scale * scale
+                L = self.N // m
+                acc = NoiseIdAccumulator(L)
+                # Level sums in counts, scaled; n and the plain sums of the differenced
+                # levels follow from the count and the first/last values (telescoping).
+                levels = (
+                    (L, v["s0"], v["q0"], v["lag0"], v["st0"], v["first0"], v["last0"]),
+                    (L - 1, v["last0"] - v["first0"], v["q1"], v["lag1"], 0.0, v["first1"],
+                     v["last1"]),
+                    (L - 2, v["last1"] - v["first1"], v["q2"], v["lag2"], 0.0, v["first2"],
+                     v["last2"]),
+                )  # fmt: skip
+                for level, (n, s, s2, lag, st, first, last) in zip(acc.levels, levels, strict=True):
+                    level.n = max(n, 0)
+                    level.s, level.st, level.first, level.last = (
+                        s * scale,
+                        st * scale,
+                        first * scale,
+                        last * scale,
+                    )
+                    level.s2, level.lag = s2 * scale * scale, lag * scale * scale
+                ids[m] = acc.alpha()
+        ms = self.ms.tolist()
+        return np.array([sumsq[m] for m in ms]), [ids[m] for m in ms]
