@@ -79,13 +79,24 @@ def pairwise_sum(work, n):
 
 @njit
 def sum_squares(p0, p1, p2, work):
-    """Σ_u D², D = (p0[u] − p1[u]) − (p1[u] − p2[u]): the squares into ``work`` (an
-    elementwise, SIMD loop), then :func:`pairwise_sum`."""
+    """Σ_u D², D = (p0[u] − p1[u]) − (p1[u] − p2[u]), by pairwise summation: the first two
+    levels of the tree are formed in the elementwise (SIMD) loop, each ``work[u]`` being the
+    sum of the squares at u in the four quarters, then :func:`pairwise_sum`."""
     n = p0.size
-    for u in range(n):
+    q = n // 4
+    a0, a1, a2, a3 = p0[:q], p0[q : 2 * q], p0[2 * q : 3 * q], p0[3 * q : 4 * q]
+    b0, b1, b2, b3 = p1[:q], p1[q : 2 * q], p1[2 * q : 3 * q], p1[3 * q : 4 * q]
+    c0, c1, c2, c3 = p2[:q], p2[q : 2 * q], p2[2 * q : 3 * q], p2[3 * q : 4 * q]
+    for u in range(q):
+        d0 = (a0[u] - b0[u]) - (b0[u] - c0[u])
+        d1 = (a1[u] - b1[u]) - (b1[u] - c1[u])
+        d2 = (a2[u] - b2[u]) - (b2[u] - c2[u])
+        d3 = (a3[u] - b3[u]) - (b3[u] - c3[u])
+        work[u] = (d0 * d0 + d1 * d1) + (d2 * d2 + d3 * d3)
+    for u in range(4 * q, n):
         d = (p0[u] - p1[u]) - (p1[u] - p2[u])
-        work[u] = d * d
-    return pairwise_sum(work, n)
+        work[u - 3 * q] = d * d
+    return pairwise_sum(work, n - 3 * q)
 
 
 @njit

@@ -574,6 +574,7 @@ class _CountsPass:
             load = [sum(cost[i] for i in g) for g in groups]
             groups[int(np.argmin(load))].append(int(q))
         self.groups = [np.array(sorted(g), dtype=np.int64) for g in groups if g]
+        self.accs: dict[int, NoiseIdAccumulator] = {}  # per m, once run
 
     def _base(self, o: int) -> int:
         """Where P[p − o] of the block's first leading index p = j0 + 1 sits in its buffer."""
@@ -659,6 +660,7 @@ class _CountsPass:
                         last * scale,
                     )
                     level.s2, level.lag = s2 * scale * scale, lag * scale * scale
+                self.accs[m] = acc
                 ids[m] = acc.alpha()
         ms = self.ms.tolist()
         return np.array([sumsq[m] for m in ms]), [ids[m] for m in ms]
