@@ -136,16 +136,15 @@ GOALS = (
 #: What the profile says about a goal when it is missed (printed, and put under the table).
 WHY_MISSED = {
     "allan-month-stream": (
-        "Profile (a quarter of the month, 2**26 samples, about 6 s of CPU): second differences "
-        "of the 18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags "
-        "16 %, building phase chunks 19 % (the month builds each chunk about 4 times: the lags "
-        "beyond the 128 MB cache read it again for their offsets m and 2m; the main thread now "
-        "builds the next block's chunks while the threads work). The month is about 27 s of "
-        "CPU (measured: 17.8 s wall, 252 MB; the previous code 21.0 s, 256 MB, same moment), "
-        "so < 8 s on two cores needs less than half of it: each chunk built once (the three "
-        "offsets of a long lag in one pass, not three), and the noise identification from "
-        "lagged sums of level 0 instead of three differenced sequences per τ. Splitting the "
-        "short lags into cache-sized pieces was measured and did not pay."
+        "Integer records take one compiled pass (imulib.allan._stream_kernel): each block's "
+        "phase and that of the 9 distinct long lags behind it built once, exactly; all 27 τ's "
+        "squares (pairwise, SIMD) and noise-identification sums from it. Measured on the "
+        "shared 2-core machine (load 4-6): 11.5 s of CPU (the NumPy path 26.6 s), of which "
+        "the main thread (reads + phase of the next block) 4.3 s and each of the two τ "
+        "threads 3.5 s; so about 6 s wall when the two cores are free, 13-26 s under that "
+        "load. Per τ and sample: squares 0.62 ns, phase 0.58 ns per stream, noise sums "
+        "2.6 ns per cluster (m = 1 costs as much as 4 τ of squares). Less would need fewer "
+        "phase streams (a longer history window in place of re-reading the longest lags)."
     ),
 }
 

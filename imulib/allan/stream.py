@@ -2,7 +2,10 @@
 
 :func:`adev_stream` gives the result of :func:`imulib.allan.adev` on the whole record (to
 rounding) with bounded memory; the noise identification is accumulated across blocks with
-:class:`imulib.allan.ci.NoiseIdAccumulator`.
+:class:`imulib.allan.ci.NoiseIdAccumulator`. Integer records (raw counts) go through one
+compiled pass (:class:`_CountsPass`, loops in :mod:`._stream_kernel`); float records, and
+integer ones when :data:`COMPILED_COUNTS` is False, through the NumPy phase windows
+(:class:`_StreamedPhase`, :class:`_LagSums`), its readable counterpart.
 """
 
 from __future__ import annotations
@@ -268,9 +271,20 @@ def adev_stream(
 
     Gives the same result as ``adev(np.load(path) * scale, rate_hz, taus)`` (to rounding,
     ~1e-12 relative) with bounded memory: a month at 100 Hz (2.6e8 int16 samples, octave τ
-    up to 7.8 days) took 18 s (27 s of CPU) with 252 MB peak RSS on a shared 2-core machine.
+    up to 7.8 days) takes 11.5 s of CPU, at most 4.3 s of it in one thread, with 234 MB peak
+    RSS (the NumPy path below: 26.6 s of CPU, 252 MB; measured on a 2-core machine shared
+    with four other CPU-bound jobs, where the wall time was 13-26 s and 49 s).
 
-    Two passes. The first checks the samples and stores the phase P at chunk boundaries.
+    Integer sources (counts whose phase is exact in float64) take one compiled pass
+    (:mod:`imulib.allan._stream_kernel`, numba): blocks of C samples are read once, and
+    again at the distinct lags m and 2m beyond C behind them; each of those streams' phase
+    is built once per sample, exactly, continued from the previous block, and every τ's sum
+    of squared second differences and lag-1 noise-identification sums are accumulated from
+    it while it is in the CPU cache. The τ are shared between two threads; the main thread
+    reads and builds the next block meanwhile.
+
+    Other sources (float samples) take two NumPy passes, the readable counterpart of the
+    compiled one. The first checks the samples and stores the phase P at chunk boundaries.
     The second walks the record in blocks of C samples; for each τ = m/rate_hz the terms
     whose first index falls in the block need P on [i0, i0 + C + 2m). Short lags (2m ≤ C)
     come from one window with a halo of at most C samples; long lags from windows m and 2m
@@ -278,7 +292,6 @@ def adev_stream(
     only the few longest lags re-read the source). The per-τ sums of squares and the running
     sums of the lag-1 noise identification are accumulated across blocks; the τ of a block
     are shared between two threads, while the main thread builds the next block's chunks.
-    Integer sources are centred and integrated in exact integer arithmetic before scaling.
 
     The same blockwise structure maps onto dask.array without change: ``P = da.cumsum(x -
     mu0)`` is a blockwise cumulative sum with a carried offset, and each τ is
@@ -302,20 +315,22 @@ def adev_stream(
         Unit of the scaled samples ("m/s^2", "rad/s", ...).
     chunk_samples : int, optional
         Samples per chunk C (default 2**18, whose 2 MB float64 windows stay in a CPU cache).
-        Memory is about 2**24 cached phase samples (128 MB) plus a few chunks: a month at
-        100 Hz peaked at ~285 MB RSS.
+        Integer sources: memory is two phase buffers of about (2 + distinct long lags) × C
+        samples (50 MB for a month at octave τ). Float sources: about 2**24 cached phase
+        samples (128 MB) plus a few chunks.
     cache_samples : int, optional
-        Phase samples kept cached ahead of the current block (default 2**24, 8 bytes each):
-        lags up to this long are served without computing a chunk twice; a smaller cache
-        trades memory for re-reading the source at the longest τ. The result does not depend
-        on it.
+        Float sources: phase samples kept cached ahead of the current block (default 2**24,
+        8 bytes each): lags up to this long are served without computing a chunk twice; a
+        smaller cache trades memory for re-reading the source at the longest τ. Integer
+        sources keep no cache (their phase is rebuilt from the counts, once per lag row).
+        The result does not depend on it.
     ci, confidence : optional
         As for :func:`adev`.
     allow_counts : bool, optional
         Accept an integer source without ``scale`` (analysed as counts).
     progress : callable, optional
         Called as ``progress(fraction)`` with 0 < fraction ≤ 1 after each chunk of each pass
-        (e.g. to drive a progress bar).
+        (one pass for integer sources; e.g. to drive a progress bar).
 
     Returns
     -------
@@ -653,12 +668,8 @@ class _CountsPass:
                 )  # fmt: skip
                 for level, (n, s, s2, lag, st, first, last) in zip(acc.levels, levels, strict=True):
                     level.n = max(n, 0)
-                    level.s, level.st, level.first, level.last = (
-                        s * scale,
-                        st * scale,
-                        first * scale,
-                        last * scale,
-                    )
+                    level.s, level.st = s * scale, st * scale
+                    level.first, level.last = first * scale, last * scale
                     level.s2, level.lag = s2 * scale * scale, lag * scale * scale
                 self.accs[m] = acc
                 ids[m] = acc.alpha()
