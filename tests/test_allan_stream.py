@@ -102,8 +102,8 @@ def test_kernel_pieces_equal_their_definitions():
     P = np.zeros(3 * 5002)
     carry = np.array([7, -3, 0], dtype=np.int64)
     start = carry.copy()
-    kernel.build_phase(counts, np.arange(3) * 5001, P, np.arange(3) * 5002, carry, 5001, 12,
-                       P[:0], P[:0])  # fmt: skip
+    P[np.arange(3) * 5002] = carry  # the carried values, as _CountsPass sets them
+    kernel.build_phase(counts, np.arange(3) * 5001, P, np.arange(3) * 5002, carry, 5001, 12)
     for s in range(3):
         want = start[s] + np.concatenate(
             [[0], np.cumsum(counts[s * 5001 : (s + 1) * 5001].astype(np.int64) - 12)]

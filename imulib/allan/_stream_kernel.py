@@ -42,22 +42,17 @@ N_STATE = len(STATE)
 
 
 @njit
-def build_phase(raw, raw_start, P, P_start, carry, n, mu0, hist_from, hist_to):
+def build_phase(raw, raw_start, P, P_start, carry, n, mu0):
     """Phase of each stream s over one block: ``P[P_start[s] + u + 1]`` = ``carry[s]`` +
     Σ_{v ≤ u} (``raw[raw_start[s] + v]`` − mu0) for u < n, exactly (int64, then float64);
-    ``P[P_start[s]]`` is the carried value and ``carry`` becomes the last one. First
-    ``hist_from`` (the end of the previous block's window: the history of the lags that look
-    no further back than it) is copied to ``hist_to``."""
-    for u in range(hist_from.size):
-        hist_to[u] = hist_from[u]
+    ``carry`` becomes the last value (``P[P_start[s]]`` holds the carried one already)."""
     for s in range(raw_start.size):
         c = carry[s]
         counts = raw[raw_start[s] : raw_start[s] + n]
-        phase = P[P_start[s] : P_start[s] + n + 1]
-        phase[0] = np.float64(c)
+        phase = P[P_start[s] + 1 : P_start[s] + 1 + n]
         for u in range(n):
             c += np.int64(counts[u]) - mu0
-            phase[u + 1] = np.float64(c)
+            phase[u] = np.float64(c)
         carry[s] = c
 
 
@@ -166,20 +161,29 @@ def _difference_sums(p, pm, step, first_e, st):
 
 
 @njit
-def lag_block(P, b0, base1, base2, ms, n, j0, N, state, work):
+def _lagged(window, b0, rows, offset, row, lo, n):
+    """P[p − offset] for the leading indices p = j0 + 1 + u, lo ≤ u < n: from the window
+    (``row`` < 0) or from the phase row that starts at ``rows[row]``."""
+    if row < 0:
+        return window[b0 - offset + lo : b0 - offset + n]
+    return rows[row + 1 + lo : row + 1 + n]
+
+
+@njit
+def lag_block(window, b0, rows, ms, row1, row2, n, j0, N, state, work):
     """Every τ of ``ms`` over one block: the leading indices p = j0 + 1 + u, u < n, whose phase
-    is ``P[b0 + u]``; ``P[base1[q] + u]`` and ``P[base2[q] + u]`` are P[p − m] and P[p − 2m].
-    Adds to ``state[q]`` (see :data:`N_STATE`) the sum of squares of the terms p − 2m ≥ 0 in
-    the block and the noise-identification sums; ``work`` is scratch of at least n."""
+    is ``window[b0 + u]``; P[p − m] and P[p − 2m] come from the window too, or from the phase
+    rows at ``rows[row1[q]]`` and ``rows[row2[q]]`` (see :func:`_lagged`). Adds to
+    ``state[q]`` (:data:`STATE`) the sum of squares of the terms p − 2m ≥ 0 in the block and
+    the noise-identification sums; ``work`` is scratch of at least n."""
     for q in range(ms.size):
         m = ms[q]
         lo = max(0, 2 * m - 1 - j0)
         if lo < n:
-            b1, b2 = base1[q], base2[q]
-            state[q, 0] += sum_squares(P[b0 + lo : b0 + n], P[b1 + lo : b1 + n],
-                                       P[b2 + lo : b2 + n], work)  # fmt: skip
+            p1 = _lagged(window, b0, rows, m, row1[q], lo, n)
+            p2 = _lagged(window, b0, rows, 2 * m, row2[q], lo, n)
+            state[q, 0] += sum_squares(window[b0 + lo : b0 + n], p1, p2, work)
         u = (m - (j0 + 1) % m) % m  # the first leading index p = j0 + 1 + u divisible by m
         if u < n:
-            b1 = base1[q]
-            _noise_sums(P[b0 + u : b0 + n], P[b1 + u : b1 + n], m, 0.5 * (N // m - 1),
-                        (j0 + 1 + u) // m, state[q])  # fmt: skip
+            _noise_sums(window[b0 + u : b0 + n], _lagged(window, b0, rows, m, row1[q], u, n),
+                        m, 0.5 * (N // m - 1), (j0 + 1 + u) // m, state[q])  # fmt: skip

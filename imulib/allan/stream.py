@@ -555,17 +555,24 @@ def _compiled_counts(dtype: np.dtype, n: int) -> bool:
     return n * (int(info.max) - int(info.min)) < EXACT_IN_FLOAT64
 
 
+#: History of the compiled pass's phase window, in chunks: lags m and 2m up to this long are
+#: served from it, longer ones from phase rows rebuilt from the counts read there again.
+HISTORY_CHUNKS = 8
+
+
 class _CountsPass:
     """One pass over an integer record: every τ's sum of squares and noise-identification
     sums from the compiled loops of :mod:`._stream_kernel`, a block of C samples at a time.
 
-    The phase buffer of a block holds its window (the phase from C samples before the block
-    to its end, which serves every lag m and 2m up to C) and one row per longer distinct lag
+    The phase lives in a window that holds P[g] at ``g - g0`` for the last H = 8 C samples
+    before the block and the block itself (appended block after block; the last H + 1 values
+    move to the front when the next block would not fit, never over what the τ threads still
+    read). It serves every lag m and 2m up to H; each longer distinct lag has a phase row
     with the phase that far behind the block, built from the counts read there again (for
-    octave τ, 10 rows serve the 9 long τ). Before the record the centred counts are zero
-    (raw: mu0, the rounded mean of the first chunk). Two phase buffers alternate: the main
-    thread reads the next block and builds its phase while two threads run the τ, split in
-    two groups of about equal work, on the current one.
+    octave τ on a month, 6 rows serve the 6 longest τ). Before the record the centred counts
+    are zero (raw: mu0, the rounded mean of the first chunk). The main thread reads the next
+    block and builds its phase (its rows in the other of two row buffers) while two threads
+    run the τ, split in two groups of about equal work, on the current one.
     """
 
     def __init__(self, src, ms: np.ndarray, C: int, scale: float) -> None:
@@ -573,14 +580,17 @@ class _CountsPass:
         self.ms = ms.astype(np.int64)
         first = src.read(0, min(C, self.N))
         self.mu0 = int(np.rint(first.astype(np.float64).mean()))
-        self.far = sorted({int(o) for m in self.ms for o in (m, 2 * m) if o > C})
-        rows = 1 + len(self.far)
-        self.raw = np.empty(rows * C, dtype=src.dtype)
-        self.raw_start = np.arange(rows, dtype=np.int64) * C
-        # Row 0 is the window P[j0 - C .. j0 + C]; row r ≥ 1 is P[j0 - o_r .. j0 - o_r + C].
-        self.P_start = np.array([C] + [2 * C + 1 + r * (C + 1) for r in range(rows - 1)])
-        self.phases = [np.zeros(2 * C + 1 + (rows - 1) * (C + 1)) for _ in range(2)]
-        self.carry = np.zeros(rows, dtype=np.int64)
+        self.H = HISTORY_CHUNKS * C
+        self.far = sorted({int(o) for m in self.ms for o in (m, 2 * m) if o > self.H})
+        k = len(self.far)
+        self.raw = np.empty((1 + k) * C, dtype=src.dtype)
+        self.raw_start = np.arange(1 + k, dtype=np.int64) * C
+        self.window = np.zeros(2 * self.H + 4 * C + 1)
+        self.g0 = -self.H  # P[g] = 0 for g ≤ 0
+        self.rows = [np.zeros(k * (C + 1)) for _ in range(2)]
+        self.row_start = np.arange(k, dtype=np.int64) * (C + 1)
+        self.carry = np.zeros(1, dtype=np.int64)  # P[j0] of the window, then of each row
+        self.carry_rows = np.zeros(k, dtype=np.int64)
         # The τ in two groups of about equal work: every sample, plus the noise
         # identification at every m-th one (about 6 samples' worth).
         cost = self.N + 6.0 * self.N / self.ms
@@ -591,15 +601,13 @@ class _CountsPass:
         self.groups = [np.array(sorted(g), dtype=np.int64) for g in groups if g]
         self.accs: dict[int, NoiseIdAccumulator] = {}  # per m, once run
 
-    def _base(self, o: int) -> int:
-        """Where P[p − o] of the block's first leading index p = j0 + 1 sits in its buffer."""
-        if o <= self.C:
-            return self.C + 1 - o
-        return int(self.P_start[1 + self.far.index(o)]) + 1
+    def _row(self, o: int) -> int:
+        """Start of the phase row of lag ``o`` in a row buffer, or −1: from the window."""
+        return -1 if o <= self.H else int(self.row_start[self.far.index(o)])
 
-    def _next(self, kernel, blk: int, prev: np.ndarray | None, n_prev: int) -> int:
-        """Read block ``blk`` and build its phase (history from ``prev``); its sample count."""
-        C, N = self.C, self.N
+    def _next(self, kernel, blk: int) -> tuple[int, int]:
+        """Read block ``blk`` and build its phase: its sample count and where P[j0 + 1] is."""
+        C, N, H = self.C, self.N, self.H
         j0 = blk * C
         n = min(C, N - j0)
         self._read(j0, j0 + n, self.raw[:n])
@@ -609,11 +617,18 @@ class _CountsPass:
             row[:pad] = self.mu0
             if pad < n:
                 self._read(a + pad, a + n, row[pad:])
-        P = self.phases[blk % 2]
-        hist_from = P[:0] if prev is None else prev[n_prev : n_prev + C + 1]
-        kernel.build_phase(self.raw, self.raw_start, P, self.P_start, self.carry, n, self.mu0,
-                           hist_from, P[: hist_from.size])  # fmt: skip
-        return n
+        if j0 + n + 1 - self.g0 > self.window.size:
+            a = j0 - H - self.g0
+            self.window[: H + 1] = self.window[a : a + H + 1]
+            self.g0 = j0 - H
+        start = np.array([j0 - self.g0], dtype=np.int64)
+        kernel.build_phase(self.raw, self.raw_start[:1], self.window, start, self.carry, n,
+                           self.mu0)  # fmt: skip
+        rows = self.rows[blk % 2]
+        rows[self.row_start] = self.carry_rows  # P[j0 − o], carried
+        kernel.build_phase(self.raw, self.raw_start[1:], rows, self.row_start, self.carry_rows,
+                           n, self.mu0)  # fmt: skip
+        return n, j0 + 1 - self.g0
 
     def _read(self, a: int, b: int, out: np.ndarray) -> None:
         got = self.src.read(a, b, out)
@@ -628,22 +643,24 @@ class _CountsPass:
         parts = []
         for g in self.groups:
             ms = self.ms[g]
-            base1 = np.array([self._base(int(m)) for m in ms], dtype=np.int64)
-            base2 = np.array([self._base(int(2 * m)) for m in ms], dtype=np.int64)
+            row1 = np.array([self._row(int(m)) for m in ms], dtype=np.int64)
+            row2 = np.array([self._row(int(2 * m)) for m in ms], dtype=np.int64)
             state = np.zeros((ms.size, kernel.N_STATE))
-            parts.append((ms, base1, base2, state, np.empty(C)))
-        n = self._next(kernel, 0, None, 0)
+            parts.append((ms, row1, row2, state, np.empty(C)))
+        n, b0 = self._next(kernel, 0)
         with ThreadPoolExecutor(max_workers=len(parts)) as pool:
             for blk in range(n_blocks):
-                P = self.phases[blk % 2]
+                rows, j0 = self.rows[blk % 2], blk * C
                 jobs = [
-                    pool.submit(kernel.lag_block, P, C + 1, b1, b2, ms, n, blk * C, N, state, work)
-                    for ms, b1, b2, state, work in parts
+                    pool.submit(kernel.lag_block, self.window, b0, rows, ms, row1, row2, n, j0, N,
+                                state, work)
+                    for ms, row1, row2, state, work in parts
                 ]  # fmt: skip
-                n_next = self._next(kernel, blk + 1, P, n) if blk + 1 < n_blocks else 0
+                if blk + 1 < n_blocks:
+                    n_next, b0 = self._next(kernel, blk + 1)
                 for job in jobs:
                     job.result()
-                n = n_next
+                n = n_next if blk + 1 < n_blocks else 0
                 if progress is not None:
                     progress((blk + 1) / n_blocks)
         return self._results(parts, kernel.STATE)
