@@ -137,14 +137,13 @@ GOALS = (
 WHY_MISSED = {
     "allan-month-stream": (
         "Integer records take one compiled pass (imulib.allan._stream_kernel): each block's "
-        "phase and that of the 9 distinct long lags behind it built once, exactly; all 27 τ's "
-        "squares (pairwise, SIMD) and noise-identification sums from it. Measured on the "
-        "shared 2-core machine (load 4-6): 11.5 s of CPU (the NumPy path 26.6 s), of which "
-        "the main thread (reads + phase of the next block) 4.3 s and each of the two τ "
-        "threads 3.5 s; so about 6 s wall when the two cores are free, 13-26 s under that "
-        "load. Per τ and sample: squares 0.62 ns, phase 0.58 ns per stream, noise sums "
-        "2.6 ns per cluster (m = 1 costs as much as 4 τ of squares). Less would need fewer "
-        "phase streams (a longer history window in place of re-reading the longest lags)."
+        "phase, and that of the 6 distinct lags beyond its 8-chunk history window, built "
+        "once, exactly; all 27 τ's squares (pairwise, SIMD) and noise-identification sums "
+        "from it. Measured on the shared 2-core machine (load 4-6): 11-12 s of CPU (the NumPy "
+        "path 26.6 s), of which the main thread (reads + phase of the next block) 3.3 s and "
+        "each of the two τ threads 3.8 s; so about 6 s wall when the two cores are free, "
+        "22-24 s under that load. Per τ and sample: squares 0.62 ns, phase 0.58 ns per "
+        "stream, noise sums 2.6 ns per cluster (m = 1 costs as much as 4 τ of squares)."
     ),
 }
 

@@ -271,13 +271,13 @@ def adev_stream(
 
     Gives the same result as ``adev(np.load(path) * scale, rate_hz, taus)`` (to rounding,
     ~1e-12 relative) with bounded memory: a month at 100 Hz (2.6e8 int16 samples, octave τ
-    up to 7.8 days) takes 11.5 s of CPU, at most 4.3 s of it in one thread, with 234 MB peak
-    RSS (the NumPy path below: 26.6 s of CPU, 252 MB; measured on a 2-core machine shared
-    with four other CPU-bound jobs, where the wall time was 13-26 s and 49 s).
+    up to 7.8 days) takes 11-12 s of CPU, at most 3.8 s of it in one thread, with 252 MB
+    peak RSS (the NumPy path below: 26.6 s of CPU, 252 MB; measured on a 2-core machine
+    shared with four other CPU-bound jobs, where the wall times were 22-24 s and 49 s).
 
     Integer sources (counts whose phase is exact in float64) take one compiled pass
     (:mod:`imulib.allan._stream_kernel`, numba): blocks of C samples are read once, and
-    again at the distinct lags m and 2m beyond C behind them; each of those streams' phase
+    again at the distinct lags m and 2m beyond 8 C behind them; each of those streams' phase
     is built once per sample, exactly, continued from the previous block, and every τ's sum
     of squared second differences and lag-1 noise-identification sums are accumulated from
     it while it is in the CPU cache. The τ are shared between two threads; the main thread
@@ -315,8 +315,9 @@ def adev_stream(
         Unit of the scaled samples ("m/s^2", "rad/s", ...).
     chunk_samples : int, optional
         Samples per chunk C (default 2**18, whose 2 MB float64 windows stay in a CPU cache).
-        Integer sources: memory is two phase buffers of about (2 + distinct long lags) × C
-        samples (50 MB for a month at octave τ). Float sources: about 2**24 cached phase
+        Integer sources: memory is a phase window of 20 C samples and two buffers of one
+        C-sample row per distinct lag beyond 8 C (67 MB for a month at octave τ; 252 MB peak
+        RSS with Python, NumPy, SciPy and numba). Float sources: about 2**24 cached phase
         samples (128 MB) plus a few chunks.
     cache_samples : int, optional
         Float sources: phase samples kept cached ahead of the current block (default 2**24,
