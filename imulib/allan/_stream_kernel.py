@@ -15,13 +15,15 @@ D_m[i] = (P[i+2m] − P[i+m]) − (P[i+m] − P[i]). The record is walked once, 
 The noise identification needs, per τ, the cluster sums y_k = P[(k+1)m] − P[km] and their
 first and second differences; at a leading index p = e·m these are P[p] − P[p−m] (y_{e−1}),
 D_m[(e−2)m] (the first difference y_{e−1} − y_{e−2}) and its change from the previous one:
-the same exact integers, scaled, appended to running sums (n, Σv, Σv², Σ v_k v_{k+1}, Σ t_k v_k,
-first, last; the fields of ``ci._Lag1Sums``).
+the same exact integers, whose running sums (Σv, Σv², Σ v_k v_{k+1}, Σ t_k v_k, first, last;
+the fields of ``ci._Lag1Sums``) are kept in counts and scaled once at the end.
 
-Compiled with numba (:mod:`imulib.jit`, ``nogil``): each block is 27 short lagged passes for
-octave τ over a window that stays in the CPU cache, which NumPy would spend four array
-passes on (and the noise identification a dozen more per τ). The main thread builds the next
-block's phase while two threads run the τ of the current one. The readable counterpart is
+Compiled with numba (:mod:`imulib.jit`, ``nogil``): each block is 27 lagged passes for
+octave τ over the same phase, which NumPy would spend four array passes on per τ (and the
+noise identification a dozen more), and a recursion (the phase; the lag products) that NumPy
+cannot express without temporaries. The sums of squares are pairwise (error O(log n · ε)).
+The main thread builds the next block's phase while two threads run the τ of the current
+one. The readable counterpart is
 the phase-window implementation in :mod:`imulib.allan.stream` (``_StreamedPhase`` and
 ``_LagSums``), which the tests compare with this one.
 """

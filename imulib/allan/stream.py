@@ -402,21 +402,10 @@ def adev_stream(
             raise counts_error("source", src.dtype, " by passing scale=")
         N = src.n
         ms = averaging_factors(taus, rate, N, overlapping=True)
-        phase = _StreamedPhase(src, C, scale, ahead=max(1, int(cache_samples) // C))
-        n_blocks = N // C + 1
-        work_total = phase.n_chunks + n_blocks
-        done = [0]
-
-        def tick() -> None:
-            done[0] += 1
-            if progress is not None:
-                progress(min(done[0] / work_total, 1.0))
-
         if _compiled_counts(src.dtype, N):
-            sums = _CountsPass(src, ms, C, phase.scale).run(progress)
+            sums = _CountsPass(src, ms, C, 1.0 if scale is None else scale).run(progress)
         else:
-            phase.scan(tick)
-            sums = _stream_pass(phase, ms, n_blocks, tick)
+            sums = _numpy_passes(src, ms, C, scale, cache_samples, progress)
         return finish(
             m=ms,
             sumsq=sums[0],
@@ -431,6 +420,22 @@ def adev_stream(
         )
     finally:
         src.close()
+
+
+def _numpy_passes(src, ms, C, scale, cache_samples, progress) -> tuple[np.ndarray, list]:
+    """The NumPy path: every τ's sum of squares and noise type in two passes over ``src``."""
+    phase = _StreamedPhase(src, C, scale, ahead=max(1, int(cache_samples) // C))
+    n_blocks = src.n // C + 1
+    work_total = phase.n_chunks + n_blocks
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0] / work_total, 1.0))
+
+    phase.scan(tick)
+    return _stream_pass(phase, ms, n_blocks, tick)
 
 
 def _stream_pass(phase, ms, n_blocks, tick) -> tuple[np.ndarray, list]:
