@@ -266,6 +266,11 @@ def month_child(which):
     """Run in a child process so that ru_maxrss is this case's own peak memory."""
     from imulib import allan
 
+    if which == "stream":
+        # Imported before the clock like imulib.allan (numba itself takes 0.45 s); loading
+        # the compiled loops from numba's cache (0.5 s) stays inside the timed call.
+        import imulib.allan._stream_kernel  # noqa: F401
+
     t0 = time.perf_counter()
     if which == "stream":
         # The path, not a memmap object: the stream maps one chunk at a time, so the pages it
@@ -289,6 +294,11 @@ def month_child(which):
 
 def month_case():
     make_month_file()
+    # numba compiles the stream's loops once per machine (cache=True, kept beside the module):
+    # warm that cache here, so that the timed child measures the pass, not the compiler.
+    from imulib import allan
+
+    allan.adev_stream(np.zeros(1000, dtype=np.int16), 100.0, allow_counts=True)
 
     def child(which):
         proc = subprocess.run(
