@@ -140,16 +140,14 @@ GOALS = (
 #: What the profile says about a goal when it is missed (printed, and put under the table).
 WHY_MISSED = {
     "allan-month-stream": (
-        "Profile (a quarter of the month, 2**26 samples, about 6 s of CPU): second differences "
-        "of the 18 short lags 38 %, the lag-1 noise-identification sums 23 %, the 9 long lags "
-        "16 %, building phase chunks 19 % (the month builds each chunk about 4 times: the lags "
-        "beyond the 128 MB cache read it again for their offsets m and 2m; the main thread now "
-        "builds the next block's chunks while the threads work). The month is about 27 s of "
-        "CPU (measured: 17.8 s wall, 252 MB; the previous code 21.0 s, 256 MB, same moment), "
-        "so < 8 s on two cores needs less than half of it: each chunk built once (the three "
-        "offsets of a long lag in one pass, not three), and the noise identification from "
-        "lagged sums of level 0 instead of three differenced sequences per τ. Splitting the "
-        "short lags into cache-sized pieces was measured and did not pay."
+        "Integer records take one compiled pass (imulib.allan._stream_kernel): each block's "
+        "phase, and that of the 6 distinct lags beyond its 8-chunk history window, built "
+        "once, exactly; all 27 τ's squares (pairwise, SIMD) and noise-identification sums "
+        "from it. Measured on the shared 2-core machine (load 4-6): 11-12 s of CPU (the NumPy "
+        "path 26.6 s), of which the main thread (reads + phase of the next block) 3.3 s and "
+        "each of the two τ threads 3.8 s; so about 6 s wall when the two cores are free, "
+        "22-24 s under that load. Per τ and sample: squares 0.62 ns, phase 0.58 ns per "
+        "stream, noise sums 2.6 ns per cluster (m = 1 costs as much as 4 τ of squares)."
     ),
     "track-command": (
         "Profile (in-process, numba cache warm, 2 cores at load 2-5, so about twice an idle "
@@ -288,6 +286,11 @@ def month_child(which):
     """Run in a child process so that ru_maxrss is this case's own peak memory."""
     from imulib import allan
 
+    if which == "stream":
+        # Imported before the clock like imulib.allan (numba itself takes 0.45 s); loading
+        # the compiled loops from numba's cache (0.5 s) stays inside the timed call.
+        import imulib.allan._stream_kernel  # noqa: F401
+
     t0 = time.perf_counter()
     if which == "stream":
         # The path, not a memmap object: the stream maps one chunk at a time, so the pages it
@@ -311,6 +314,11 @@ def month_child(which):
 
 def month_case():
     make_month_file()
+    # numba compiles the stream's loops once per machine (cache=True, kept beside the module):
+    # warm that cache here, so that the timed child measures the pass, not the compiler.
+    from imulib import allan
+
+    allan.adev_stream(np.zeros(1000, dtype=np.int16), 100.0, allow_counts=True)
 
     def child(which):
         proc = subprocess.run(

@@ -2,7 +2,10 @@
 
 :func:`adev_stream` gives the result of :func:`imulib.allan.adev` on the whole record (to
 rounding) with bounded memory; the noise identification is accumulated across blocks with
-:class:`imulib.allan.ci.NoiseIdAccumulator`.
+:class:`imulib.allan.ci.NoiseIdAccumulator`. Integer records (raw counts) go through one
+compiled pass (:class:`_CountsPass`, loops in :mod:`._stream_kernel`); float records, and
+integer ones when :data:`COMPILED_COUNTS` is False, through the NumPy phase windows
+(:class:`_StreamedPhase`, :class:`_LagSums`), its readable counterpart.
 """
 
 from __future__ import annotations
@@ -268,9 +271,20 @@ def adev_stream(
 
     Gives the same result as ``adev(np.load(path) * scale, rate_hz, taus)`` (to rounding,
     ~1e-12 relative) with bounded memory: a month at 100 Hz (2.6e8 int16 samples, octave τ
-    up to 7.8 days) took 18 s (27 s of CPU) with 252 MB peak RSS on a shared 2-core machine.
+    up to 7.8 days) takes 11-12 s of CPU, at most 3.8 s of it in one thread, with 252 MB
+    peak RSS (the NumPy path below: 26.6 s of CPU, 252 MB; measured on a 2-core machine
+    shared with four other CPU-bound jobs, where the wall times were 22-24 s and 49 s).
 
-    Two passes. The first checks the samples and stores the phase P at chunk boundaries.
+    Integer sources (counts whose phase is exact in float64) take one compiled pass
+    (:mod:`imulib.allan._stream_kernel`, numba): blocks of C samples are read once, and
+    again at the distinct lags m and 2m beyond 8 C behind them; each of those streams' phase
+    is built once per sample, exactly, continued from the previous block, and every τ's sum
+    of squared second differences and lag-1 noise-identification sums are accumulated from
+    it while it is in the CPU cache. The τ are shared between two threads; the main thread
+    reads and builds the next block meanwhile.
+
+    Other sources (float samples) take two NumPy passes, the readable counterpart of the
+    compiled one. The first checks the samples and stores the phase P at chunk boundaries.
     The second walks the record in blocks of C samples; for each τ = m/rate_hz the terms
     whose first index falls in the block need P on [i0, i0 + C + 2m). Short lags (2m ≤ C)
     come from one window with a halo of at most C samples; long lags from windows m and 2m
@@ -278,7 +292,6 @@ def adev_stream(
     only the few longest lags re-read the source). The per-τ sums of squares and the running
     sums of the lag-1 noise identification are accumulated across blocks; the τ of a block
     are shared between two threads, while the main thread builds the next block's chunks.
-    Integer sources are centred and integrated in exact integer arithmetic before scaling.
 
     The same blockwise structure maps onto dask.array without change: ``P = da.cumsum(x -
     mu0)`` is a blockwise cumulative sum with a carried offset, and each τ is
@@ -302,20 +315,23 @@ def adev_stream(
         Unit of the scaled samples ("m/s^2", "rad/s", ...).
     chunk_samples : int, optional
         Samples per chunk C (default 2**18, whose 2 MB float64 windows stay in a CPU cache).
-        Memory is about 2**24 cached phase samples (128 MB) plus a few chunks: a month at
-        100 Hz peaked at ~285 MB RSS.
+        Integer sources: memory is a phase window of 20 C samples and two buffers of one
+        C-sample row per distinct lag beyond 8 C (67 MB for a month at octave τ; 252 MB peak
+        RSS with Python, NumPy, SciPy and numba). Float sources: about 2**24 cached phase
+        samples (128 MB) plus a few chunks.
     cache_samples : int, optional
-        Phase samples kept cached ahead of the current block (default 2**24, 8 bytes each):
-        lags up to this long are served without computing a chunk twice; a smaller cache
-        trades memory for re-reading the source at the longest τ. The result does not depend
-        on it.
+        Float sources: phase samples kept cached ahead of the current block (default 2**24,
+        8 bytes each): lags up to this long are served without computing a chunk twice; a
+        smaller cache trades memory for re-reading the source at the longest τ. Integer
+        sources keep no cache (their phase is rebuilt from the counts, once per lag row).
+        The result does not depend on it.
     ci, confidence : optional
         As for :func:`adev`.
     allow_counts : bool, optional
         Accept an integer source without ``scale`` (analysed as counts).
     progress : callable, optional
         Called as ``progress(fraction)`` with 0 < fraction ≤ 1 after each chunk of each pass
-        (e.g. to drive a progress bar).
+        (one pass for integer sources; e.g. to drive a progress bar).
 
     Returns
     -------
@@ -386,25 +402,45 @@ def adev_stream(
             raise counts_error("source", src.dtype, " by passing scale=")
         N = src.n
         ms = averaging_factors(taus, rate, N, overlapping=True)
-        phase = _StreamedPhase(src, C, scale, ahead=max(1, int(cache_samples) // C))
-        n_blocks = N // C + 1
-        work_total = phase.n_chunks + n_blocks
-        done = [0]
-
-        def tick() -> None:
-            done[0] += 1
-            if progress is not None:
-                progress(min(done[0] / work_total, 1.0))
-
-        phase.scan(tick)
-        return _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick)
+        if _compiled_counts(src.dtype, N):
+            sums = _CountsPass(src, ms, C, 1.0 if scale is None else scale).run(progress)
+        else:
+            sums = _numpy_passes(src, ms, C, scale, cache_samples, progress)
+        return finish(
+            m=ms,
+            sumsq=sums[0],
+            n_terms=N + 1 - 2 * ms,
+            ids=sums[1],
+            n_samples=N,
+            rate_hz=rate,
+            unit=unit,
+            ci=ci,
+            confidence=confidence,
+            overlapping=True,
+        )
     finally:
         src.close()
 
 
-def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> AllanDeviation:
-    """The second pass: every τ's sum of squared second differences and noise-identification
-    points, a block of ``phase.C`` samples at a time (:class:`_LagSums`)."""
+def _numpy_passes(src, ms, C, scale, cache_samples, progress) -> tuple[np.ndarray, list]:
+    """The NumPy path: every τ's sum of squares and noise type in two passes over ``src``."""
+    phase = _StreamedPhase(src, C, scale, ahead=max(1, int(cache_samples) // C))
+    n_blocks = src.n // C + 1
+    work_total = phase.n_chunks + n_blocks
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0] / work_total, 1.0))
+
+    phase.scan(tick)
+    return _stream_pass(phase, ms, n_blocks, tick)
+
+
+def _stream_pass(phase, ms, n_blocks, tick) -> tuple[np.ndarray, list]:
+    """The second pass: every τ's sum of squared second differences and noise type, a block
+    of ``phase.C`` samples at a time (:class:`_LagSums`)."""
     lags = _LagSums(phase, ms)
     # The τ of one block are independent: two threads (NumPy releases the GIL in its loops)
     # nearly halve the wall time. Each τ's block sums are still added in block order, so the
@@ -424,18 +460,7 @@ def _stream_pass(phase, ms, n_blocks, rate, unit, ci, confidence, tick) -> Allan
     for m in lags.large:
         pm = np.concatenate(lags.multiples[m])
         lags.accs[m].add(np.diff(pm)[: phase.N // m])
-    return finish(
-        m=ms,
-        sumsq=np.array([lags.sumsq[int(m)] for m in ms]),
-        n_terms=phase.N + 1 - 2 * ms,
-        ids=[lags.accs[int(m)].alpha() for m in ms],
-        n_samples=phase.N,
-        rate_hz=rate,
-        unit=unit,
-        ci=ci,
-        confidence=confidence,
-        overlapping=True,
-    )
+    return np.array([lags.sumsq[int(m)] for m in ms]), [lags.accs[int(m)].alpha() for m in ms]
 
 
 class _LagSums:
@@ -520,3 +545,156 @@ class _LagSums:
         v -= B
         v += A
         return dot(v, v)
+
+
+#: Integer records go through the compiled one-pass loop of :mod:`._stream_kernel`; False
+#: sends them through the phase-window implementation above (its readable counterpart).
+COMPILED_COUNTS = True
+
+
+def _compiled_counts(dtype: np.dtype, n: int) -> bool:
+    """Whether a record of ``n`` samples of ``dtype`` goes through the compiled loop: integer
+    counts whose phase, and so every second difference of it, is exact in float64."""
+    if not COMPILED_COUNTS or dtype.kind not in "iu":
+        return False
+    info = np.iinfo(dtype)
+    return n * (int(info.max) - int(info.min)) < EXACT_IN_FLOAT64
+
+
+#: History of the compiled pass's phase window, in chunks: lags m and 2m up to this long are
+#: served from it, longer ones from phase rows rebuilt from the counts read there again.
+HISTORY_CHUNKS = 8
+
+
+class _CountsPass:
+    """One pass over an integer record: every τ's sum of squares and noise-identification
+    sums from the compiled loops of :mod:`._stream_kernel`, a block of C samples at a time.
+
+    The phase lives in a window that holds P[g] at ``g - g0`` for the last H = 8 C samples
+    before the block and the block itself (appended block after block; the last H + 1 values
+    move to the front when the next block would not fit, never over what the τ threads still
+    read). It serves every lag m and 2m up to H; each longer distinct lag has a phase row
+    with the phase that far behind the block, built from the counts read there again (for
+    octave τ on a month, 6 rows serve the 6 longest τ). Before the record the centred counts
+    are zero (raw: mu0, the rounded mean of the first chunk). The main thread reads the next
+    block and builds its phase (its rows in the other of two row buffers) while two threads
+    run the τ, split in two groups of about equal work, on the current one.
+    """
+
+    def __init__(self, src, ms: np.ndarray, C: int, scale: float) -> None:
+        self.src, self.N, self.C, self.scale = src, src.n, C, scale
+        self.ms = ms.astype(np.int64)
+        first = src.read(0, min(C, self.N))
+        self.mu0 = int(np.rint(first.astype(np.float64).mean()))
+        self.H = HISTORY_CHUNKS * C
+        self.far = sorted({int(o) for m in self.ms for o in (m, 2 * m) if o > self.H})
+        k = len(self.far)
+        self.raw = np.empty((1 + k) * C, dtype=src.dtype)
+        self.raw_start = np.arange(1 + k, dtype=np.int64) * C
+        self.window = np.zeros(2 * self.H + 4 * C + 1)
+        self.g0 = -self.H  # P[g] = 0 for g ≤ 0
+        self.rows = [np.zeros(k * (C + 1)) for _ in range(2)]
+        self.row_start = np.arange(k, dtype=np.int64) * (C + 1)
+        self.carry = np.zeros(1, dtype=np.int64)  # P[j0] of the window, then of each row
+        self.carry_rows = np.zeros(k, dtype=np.int64)
+        # The τ in two groups of about equal work: every sample, plus the noise
+        # identification at every m-th one (about 6 samples' worth).
+        cost = self.N + 6.0 * self.N / self.ms
+        groups: list[list[int]] = [[], []]
+        for q in np.argsort(-cost, kind="stable"):
+            load = [sum(cost[i] for i in g) for g in groups]
+            groups[int(np.argmin(load))].append(int(q))
+        self.groups = [np.array(sorted(g), dtype=np.int64) for g in groups if g]
+        self.accs: dict[int, NoiseIdAccumulator] = {}  # per m, once run
+
+    def _row(self, o: int) -> int:
+        """Start of the phase row of lag ``o`` in a row buffer, or −1: from the window."""
+        return -1 if o <= self.H else int(self.row_start[self.far.index(o)])
+
+    def _next(self, kernel, blk: int) -> tuple[int, int]:
+        """Read block ``blk`` and build its phase: its sample count and where P[j0 + 1] is."""
+        C, N, H = self.C, self.N, self.H
+        j0 = blk * C
+        n = min(C, N - j0)
+        self._read(j0, j0 + n, self.raw[:n])
+        for r, o in enumerate(self.far, start=1):
+            a, row = j0 - o, self.raw[r * C : r * C + n]
+            pad = min(max(0, -a), n)
+            row[:pad] = self.mu0
+            if pad < n:
+                self._read(a + pad, a + n, row[pad:])
+        if j0 + n + 1 - self.g0 > self.window.size:
+            a = j0 - H - self.g0
+            self.window[: H + 1] = self.window[a : a + H + 1]
+            self.g0 = j0 - H
+        start = np.array([j0 - self.g0], dtype=np.int64)
+        kernel.build_phase(self.raw, self.raw_start[:1], self.window, start, self.carry, n,
+                           self.mu0)  # fmt: skip
+        rows = self.rows[blk % 2]
+        rows[self.row_start] = self.carry_rows  # P[j0 − o], carried
+        kernel.build_phase(self.raw, self.raw_start[1:], rows, self.row_start, self.carry_rows,
+                           n, self.mu0)  # fmt: skip
+        return n, j0 + 1 - self.g0
+
+    def _read(self, a: int, b: int, out: np.ndarray) -> None:
+        got = self.src.read(a, b, out)
+        if not np.shares_memory(got, out):
+            out[...] = got
+
+    def run(self, progress) -> tuple[np.ndarray, list]:
+        from . import _stream_kernel as kernel
+
+        N, C = self.N, self.C
+        n_blocks = -(-N // C)
+        parts = []
+        for g in self.groups:
+            ms = self.ms[g]
+            row1 = np.array([self._row(int(m)) for m in ms], dtype=np.int64)
+            row2 = np.array([self._row(int(2 * m)) for m in ms], dtype=np.int64)
+            state = np.zeros((ms.size, kernel.N_STATE))
+            parts.append((ms, row1, row2, state, np.empty(C)))
+        n, b0 = self._next(kernel, 0)
+        with ThreadPoolExecutor(max_workers=len(parts)) as pool:
+            for blk in range(n_blocks):
+                rows, j0 = self.rows[blk % 2], blk * C
+                jobs = [
+                    pool.submit(kernel.lag_block, self.window, b0, rows, ms, row1, row2, n, j0, N,
+                                state, work)
+                    for ms, row1, row2, state, work in parts
+                ]  # fmt: skip
+                if blk + 1 < n_blocks:
+                    n_next, b0 = self._next(kernel, blk + 1)
+                for job in jobs:
+                    job.result()
+                n = n_next if blk + 1 < n_blocks else 0
+                if progress is not None:
+                    progress((blk + 1) / n_blocks)
+        return self._results(parts, kernel.STATE)
+
+    def _results(self, parts, fields) -> tuple[np.ndarray, list]:
+        sumsq, ids = {}, {}
+        scale = self.scale
+        for ms, _, _, state, _ in parts:
+            for m, row in zip(ms.tolist(), state, strict=True):
+                v = dict(zip(fields, row.tolist(), strict=True))
+                sumsq[m] = v["sumsq"] * scale * scale
+                L = self.N // m
+                acc = NoiseIdAccumulator(L)
+                # Level sums in counts, scaled; n and the plain sums of the differenced
+                # levels follow from the count and the first/last values (telescoping).
+                levels = (
+                    (L, v["s0"], v["q0"], v["lag0"], v["st0"], v["first0"], v["last0"]),
+                    (L - 1, v["last0"] - v["first0"], v["q1"], v["lag1"], 0.0, v["first1"],
+                     v["last1"]),
+                    (L - 2, v["last1"] - v["first1"], v["q2"], v["lag2"], 0.0, v["first2"],
+                     v["last2"]),
+                )  # fmt: skip
+                for level, (n, s, s2, lag, st, first, last) in zip(acc.levels, levels, strict=True):
+                    level.n = max(n, 0)
+                    level.s, level.st = s * scale, st * scale
+                    level.first, level.last = first * scale, last * scale
+                    level.s2, level.lag = s2 * scale * scale, lag * scale * scale
+                self.accs[m] = acc
+                ids[m] = acc.alpha()
+        ms = self.ms.tolist()
+        return np.array([sumsq[m] for m in ms]), [ids[m] for m in ms]
