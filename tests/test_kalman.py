@@ -282,6 +282,69 @@ def test_fast_path_does_not_depend_on_the_block_length(monkeypatch):
     np.testing.assert_allclose(other.nis, default.nis, rtol=1e-10)
 
 
+@pytest.mark.parametrize(
+    ("build", "axes", "runs"),
+    [(thesis_cv, 1, 1), (thesis_cv, 2, 1), (thesis_ca, 2, 1), (thesis_ca, 3, 1), (thesis_ca, 2, 4)],
+)
+def test_compiled_tail_equals_the_numpy_engine(monkeypatch, build, axes, runs):
+    # The compiled loop (one pass per axis, numba) adds the terms of the NumPy engine in its
+    # order, but runs each first-order recursion step by step where the engine groups it in
+    # rows of ROW steps (a few ε apart, test_blocked_first_order_equals_step_by_step): both
+    # must agree to 1e-12 of each state's range, on a simulated record (the model's own
+    # noise) and on a synthetic ramp with a step, one run and a batch; the axes on two
+    # threads give the numbers of one thread to the bit.
+    from imulib.kalman import exact
+
+    model = build(axes=axes)
+    z, x0, P0 = data_for(model, 150_000, seed=40 + axes)
+    ramp = np.linspace(0.0, 3.0, z.shape[0])[:, None] + (np.arange(z.shape[0]) > 90_000)[:, None]
+    for record in (z, ramp + 0.01 * z):
+        Z = np.stack([record * (1 + 0.1 * r) for r in range(runs)])
+
+        def filtered(compiled, threads, Z=Z):
+            monkeypatch.setattr(exact, "COMPILED", compiled)
+            monkeypatch.setattr(exact, "THREADS", threads)
+            return kalman.run_many(model, Z, x0=x0, P0=P0)
+
+        numpy_engine, one, two = filtered(False, 1), filtered(True, 1), filtered(True, 2)
+        assert numpy_engine.method == one.method == "steady-state"
+        for r in range(runs):
+            assert_close_to_range(one.x[r], numpy_engine.x[r], 1e-12)
+            assert_close_to_range(one.innovation[r], numpy_engine.innovation[r], 1e-12)
+        np.testing.assert_allclose(one.nis, numpy_engine.nis, rtol=1e-10, atol=1e-12)
+        for field in ("x", "innovation", "nis"):
+            np.testing.assert_array_equal(getattr(two, field), getattr(one, field))
+
+
+def test_constant_gain_groups_and_components():
+    # The thesis's models split into one independent group per axis (states and measurement),
+    # each a chain of single-state components; measuring position couples an axis's states
+    # into one component. Dependencies come first (SCCs of A's graph, against scipy's).
+    import scipy.sparse
+    import scipy.sparse.csgraph
+
+    from imulib.kalman import exact
+
+    ss = kalman.steady_state(thesis_ca(axes=2))
+    H, F = thesis_ca(axes=2).H, thesis_ca(axes=2).F
+    groups = exact._groups(ss.A, ss.K, H @ F)
+    assert [(g[0].tolist(), g[1].tolist()) for g in groups] == [([0, 1, 2], [0]), ([3, 4, 5], [1])]
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        d = int(rng.integers(1, 9))
+        A = rng.normal(size=(d, d)) * (rng.random((d, d)) < 0.3)
+        comps = exact._topological_components(A)
+        _, labels = scipy.sparse.csgraph.connected_components(
+            scipy.sparse.csr_array((A != 0).T.astype(np.int8)), directed=True, connection="strong"
+        )
+        assert sorted(np.concatenate(comps).tolist()) == list(range(d))
+        for c in comps:
+            assert len(set(labels[c].tolist())) == 1 and np.sum(labels == labels[c[0]]) == len(c)
+        position = {int(i): k for k, c in enumerate(comps) for i in c}
+        for i, j in zip(*np.nonzero(A), strict=True):
+            assert position[int(j)] <= position[int(i)]  # state i depends on j: j not later
+
+
 def test_steady_arrays_are_constant_after_convergence():
     model = thesis_cv()
     z, x0, P0 = data_for(model, 5000, seed=5)

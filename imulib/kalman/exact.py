@@ -10,12 +10,15 @@ components (position measured) are triangularised by a complex Schur decompositi
 eigen-decomposition is needed, so the Wiener model's chain of integrators (a repeated
 eigenvalue 1, not diagonalisable) is handled exactly.
 
-Speed (issue 27). The record is walked in blocks of ``BLOCK`` steps, so that every
-intermediate array stays in the cache; each first-order recursion runs as rows of ``ROW``
-steps evaluated by one matrix product and chained by pole^ROW (:func:`_first_order`), instead
-of one dependent multiply-add per step. The results do not depend on the block length. (Two
-threads, one per axis, were measured too: their many small NumPy calls contend for the GIL,
-and they were slower than one.)
+Speed (issue 27). Where every component is a single state (the thesis's models, which measure
+the highest derivative only), the whole tail is one compiled pass per axis
+(:func:`_group_steps`, numba): each step's states, innovations and NIS from the previous step,
+every output written once, the axes on two threads (the loops release the GIL). Elsewhere (a
+component of several states: position measured) the record is walked in blocks of ``BLOCK``
+steps, so that every intermediate array stays in the cache; each first-order recursion runs as
+rows of ``ROW`` steps evaluated by one matrix product and chained by pole^ROW
+(:func:`_first_order`), instead of one dependent multiply-add per step. The results depend
+neither on the block length nor on the engine beyond a few ε (tests/test_kalman.py).
 
 Nothing here is public: :mod:`imulib.kalman.filter` is the only caller, and the tests reach it
 through ``run(..., method="steady-state")`` against ``method="recursive"``.
@@ -34,34 +37,29 @@ from imulib.models import StateSpaceModel
 
 
 def _topological_components(A: np.ndarray) -> list[np.ndarray]:
-    """Strongly connected components of A's dependency graph, dependencies first."""
-    # lazy, as scipy.signal below: they take about a second to import, which everything that
-    # imports imulib.kalman (the attitude EKF through kalman.core: imulib track) would pay
-    import scipy.sparse
-    import scipy.sparse.csgraph
+    """Strongly connected components of A's dependency graph, dependencies first.
 
+    State i depends on state j where A[i, j] ≠ 0. From the transitive closure R (R[i, j]:
+    i depends on j through any chain, or i = j; squared until it stops growing, log₂ n
+    products of an n × n boolean matrix), i and j share a component where R[i, j] and R[j, i];
+    a component that depends on another depends on strictly more states, so sorting the
+    components by that number puts every one after those it depends on.
+    """
     d = A.shape[0]
-    # Edge j -> i when state i depends on state j (A[i, j] != 0).
-    graph = scipy.sparse.csr_array((A != 0).T.astype(np.int8))
-    ncomp, labels = scipy.sparse.csgraph.connected_components(
-        graph, directed=True, connection="strong"
-    )
-    members = [np.flatnonzero(labels == c) for c in range(ncomp)]
-    depends = [set() for _ in range(ncomp)]
+    reach = (A != 0) | np.eye(d, dtype=bool)
+    while True:
+        grown = (reach.astype(np.int64) @ reach.astype(np.int64)) > 0
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    same = reach & reach.T
+    components, seen = [], np.zeros(d, dtype=bool)
     for i in range(d):
-        for j in np.flatnonzero(A[i]):
-            if labels[i] != labels[j]:
-                depends[labels[i]].add(labels[j])
-    order: list[int] = []
-    done: set[int] = set()
-    pending = list(range(ncomp))
-    while pending:
-        ready = [c for c in pending if depends[c] <= done]
-        for c in ready:
-            order.append(c)
-            done.add(c)
-        pending = [c for c in pending if c not in done]
-    return [members[c] for c in order]
+        if not seen[i]:
+            members = np.flatnonzero(same[i])
+            seen[members] = True
+            components.append(members)
+    return sorted(components, key=lambda c: int(reach[c[0]].sum()))
 
 
 #: Steps evaluated at a time: a block's intermediate arrays (512 kB each) stay in the cache,
@@ -76,6 +74,13 @@ ROW = 16
 #: product, m·n < 9216 for a matrix-vector one), whose thread wake-ups cost more than these
 #: small products, many times more on a loaded machine.
 _GEMM_ROWS = 512
+
+
+#: Whether :func:`constant_gain_tail` runs its compiled loops (:func:`_group_steps`)
+#: where A's components are single states; False: the blocked NumPy engine (the tests compare).
+COMPILED = True
+#: Threads for the compiled loops' independent groups (the axes; each loop releases the GIL).
+THREADS = 2
 
 
 @functools.lru_cache(maxsize=64)
@@ -433,6 +438,124 @@ class Covariance:
         return np.linalg.eigvalsh(self.P)[:, -1]
 
 
+def _groups(A: np.ndarray, K: np.ndarray, HF: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The independent parts of the constant-gain filter: (states, measurements) of each.
+
+    States and measurement components are joined where A, K or H F couples them (weakly
+    connected components): for the thesis's models every axis is one group, so the axes can
+    run side by side. Both index lists are sorted, so that every sum over a group's entries
+    runs in the order of the full matrices.
+    """
+    n, m = K.shape
+    parent = list(range(n + m))
+
+    def root(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    edges = [(i, j) for i, j in zip(*np.nonzero(A), strict=True)]
+    edges += [(i, n + j) for i, j in zip(*np.nonzero(K), strict=True)]
+    edges += [(n + j, i) for j, i in zip(*np.nonzero(HF), strict=True)]
+    for a, c in edges:
+        parent[root(a)] = root(c)
+    labels = np.array([root(a) for a in range(n + m)])
+    out = []
+    for label in dict.fromkeys(labels.tolist()):
+        members = np.flatnonzero(labels == label)
+        out.append((members[members < n], members[members >= n] - n))
+    return out
+
+
+def _as_tuples(M: np.ndarray) -> tuple:
+    return tuple(tuple(float(v) for v in row) for row in M)
+
+
+def _group_steps(states, measured, A, K, HF, z, x, nu, h, b):
+    """One group of run b (:func:`_groups`), steps h..N-1, in one pass: x and ν.
+
+    The plain-Python source of the loop that :func:`_compiled` compiles (numba, nogil). Every
+    step computes, for each state i of the group,
+
+        x_i[k] = A_ii x_i[k-1] + (Σ_j K_ij z_j[k] + Σ_(j≠i) A_ij x_j[k-1]),
+
+    and ν_j[k] = z_j[k] − Σ_i (H F)_ji x_i[k-1]: the terms of the NumPy engine
+    (:meth:`LinearRecursion.block` with step-by-step first-order recursions, and
+    :func:`constant_gain_tail`'s ν) in its order. The small matrices come as tuples, so that
+    numba compiles one loop per group size with every inner loop unrolled; their zero entries
+    add exact zeros. Only the previous step is read back; each output is written once.
+    """
+    g, q = len(states), len(measured)
+    for k in range(h, x.shape[2]):
+        for i in range(g):
+            term = 0.0
+            for j in range(q):
+                term += K[i][j] * z[b, measured[j], k]
+            for j in range(g):
+                if j != i:
+                    term += A[i][j] * x[b, states[j], k - 1]
+            x[b, states[i], k] = A[i][i] * x[b, states[i], k - 1] + term
+        for j in range(q):
+            predicted = 0.0
+            for i in range(g):
+                predicted += HF[j][i] * x[b, states[i], k - 1]
+            nu[b, measured[j], k] = z[b, measured[j], k] - predicted
+
+
+def _nis_steps(whiten, nu, nis, h, b):
+    """NIS[k] = Σ_i (Σ_j (L⁻¹)_ij ν_j[k])² for steps h..N-1 of run b, with S = L Lᵀ.
+
+    The plain-Python source of the second compiled loop (:func:`_compiled`); ``whiten`` is
+    L⁻¹ as a tuple of rows, summed in :func:`constant_gain_tail`'s order.
+    """
+    m = len(whiten)
+    for k in range(h, nu.shape[2]):
+        total = 0.0
+        for i in range(m):
+            w = 0.0
+            for j in range(m):
+                w += whiten[i][j] * nu[b, j, k]
+            total += w * w
+        nis[b, k] = total
+
+
+@functools.cache
+def _compiled():
+    """:func:`_group_steps` and :func:`_nis_steps` compiled by numba (imported here, on first
+    use: importing numba costs about 0.35 s, which whatever imports imulib.kalman without
+    filtering a long record should not pay)."""
+    from imulib.jit import njit
+
+    return njit(_group_steps), njit(_nis_steps)
+
+
+def _compiled_tail(A, K, HF, L_inv, zT, xT, nuT, nis_values, h) -> None:
+    """Steps h.. of every run by the compiled loops, the groups (axes) on ``THREADS`` threads."""
+    group_steps, nis_steps = _compiled()
+    jobs = []
+    for states, measured in _groups(A, K, HF):
+        small = (
+            tuple(states.tolist()),
+            tuple(measured.tolist()),
+            _as_tuples(A[np.ix_(states, states)]),
+            _as_tuples(K[np.ix_(states, measured)]),
+            _as_tuples(HF[np.ix_(measured, states)]),
+        )
+        jobs += [(*small, zT, xT, nuT, h, b) for b in range(xT.shape[0])]
+    if len(jobs) > 1 and THREADS > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(THREADS, len(jobs))) as pool:
+            list(pool.map(lambda job: group_steps(*job), jobs))
+    else:
+        for job in jobs:
+            group_steps(*job)
+    whiten = _as_tuples(L_inv)
+    for b in range(xT.shape[0]):
+        nis_steps(whiten, nuT, nis_values, h, b)
+
+
 def constant_gain_tail(
     model: StateSpaceModel,
     K: np.ndarray,
@@ -456,8 +579,14 @@ def constant_gain_tail(
     C = IKH @ Q @ IKH.T + K @ R @ K.T
     HF = H @ F
     # NIS = |L⁻¹ ν|² with S = L Lᵀ.
-    L_inv = scipy.linalg.solve_triangular(np.linalg.cholesky(S), np.eye(model.m), lower=True)
+    # (np.linalg.inv of the small triangular factor: scipy's solve_triangular took 3-18 ms for
+    # a 2 × 2 here, scipy 1.17, a third of the whole fast path's budget.)
+    L_inv = np.linalg.inv(np.linalg.cholesky(S))
     plan = LinearRecursion(A, K)
+    if COMPILED and all(schur is None for _, _, schur in plan.components):
+        # Every component a single state (the thesis's models): compiled loops, one pass.
+        _compiled_tail(A, K, HF, L_inv, zT, xT, nuT, nis_values, h)
+        return A, 0.5 * (C + C.T)
     for part in blocks(xT.shape[2] - h):
         part = slice(h + part.start, h + part.stop)
         previous = slice(part.start - 1, part.stop - 1)

@@ -264,7 +264,9 @@ def _filter(
     xT = np.empty((B, n, N))
     nuT = np.empty((B, m, N))
     nis_values = np.empty((B, N))
-    nis_dof = np.full(N, m)
+    # Every component measured at every step: a read-only view of m (writing N integers out
+    # cost a tenth of the fast path); otherwise filled step by step.
+    nis_dof = np.broadcast_to(np.int64(m), (N,)) if finite is None else np.full(N, m)
     P_head = np.empty((N, n, n))
     K_head = np.zeros((N, n, m))
     S_head = np.empty((N, m, m))
