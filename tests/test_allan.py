@@ -273,6 +273,64 @@ def test_cluster_noise_id_from_the_phase_equals_the_sequence_rule():
             assert allan.ci.identify_clusters(p, m, L) == allan.ci.identify_noise(y), m
 
 
+def _noise_records(N, seed):
+    """White, random-walk and flicker-like records, and a quantised IMU-like sum of them."""
+    rng = np.random.default_rng(seed)
+    w = rng.standard_normal(N)
+    flicker = np.fft.irfft(np.fft.rfft(w) / np.sqrt(np.maximum(np.arange(N // 2 + 1), 1)), N)
+    lsb = 0.061e-3 * 9.80665  # LSM303 at ±2 g, m/s² per count
+    imu = np.round((9.81 + 0.02 * w + 1e-5 * np.cumsum(w) + 3e-4 * flicker) / lsb) * lsb
+    return {"white": w, "random walk": np.cumsum(w), "flicker": flicker, "imu": imu}
+
+
+def test_compiled_loops_equal_the_numpy_ones(monkeypatch):
+    # The compiled loops (second differences, the lag-1 sums of the noise identification, the
+    # centred phase) add the same terms as the NumPy ones in other groupings: every number of
+    # adev must agree to 1e-12 relative, α and n exactly, on records long enough to take them
+    # and with ragged ends (sizes not multiples of the 8 lanes).
+    from imulib.allan import deviation
+
+    N = 2**16 + 2**14 + 7
+    for name, x in _noise_records(N, seed=21).items():
+        for taus in ("octave", "decade", np.array([3, 5, 13, 999, 2047, 10001]) / 100.0):
+            monkeypatch.setattr(deviation, "COMPILED", False)
+            ref = allan.adev(x, 100.0, taus)
+            monkeypatch.setattr(deviation, "COMPILED", True)
+            got = allan.adev(x, 100.0, taus)
+            for f in ("adev", "lo", "hi", "edf"):
+                np.testing.assert_allclose(
+                    getattr(got, f), getattr(ref, f), rtol=1e-12, err_msg=name
+                )
+            for f in ("alpha", "alpha_measured", "n", "m"):
+                np.testing.assert_array_equal(getattr(got, f), getattr(ref, f), err_msg=name)
+
+
+def test_compiled_kernels_on_short_and_ragged_sequences():
+    # Every length from below one set of lanes to several, against the textbook sums (SP 1065
+    # eq. 11's numerator; Σy², Σ y_k y_(k+1), Σ P[jm] of the cluster sums) and the phase
+    # against NumPy's subtraction and cumulative sum to the bit.
+    from imulib.allan import deviation
+
+    sumsq, cluster_sums, phase = deviation._compiled()
+    x = np.random.default_rng(22).standard_normal(400) + 0.3
+    p = np.concatenate([[0.0], np.cumsum(x - x.mean())])
+    got = np.empty(x.size + 1)
+    phase(x, x.mean(), got)
+    np.testing.assert_array_equal(got, p)
+    for m in (1, 2, 3, 7, 8, 9, 13):
+        for n in range(1, x.size + 1 - 2 * m, 5):
+            v = p[2 * m : 2 * m + n] - 2.0 * p[m : m + n] + p[:n]
+            assert sumsq(p, m, n) == pytest.approx(float(v @ v), rel=1e-13)
+        for L in range(2, x.size // m, 3):
+            y = p[m : L * m + 1 : m] - p[: L * m : m]
+            s2, lag, inner = cluster_sums(p, m, L)
+            assert s2 == pytest.approx(float(y @ y), rel=1e-13)
+            assert lag == pytest.approx(float(y[:-1] @ y[1:]), rel=1e-12, abs=1e-12 * s2)
+            assert inner == pytest.approx(
+                float(p[m : (L - 1) * m + 1 : m].sum()), abs=1e-12 * np.abs(p).sum()
+            )
+
+
 def test_stream_integrates_counts_in_float64_exactly(monkeypatch, tmp_path):
     # An int16 phase is a sum of integers, exact in float64 below 2**53: the float64 path and
     # the int64 one (forced by lowering the bound) must give the same numbers to the bit.

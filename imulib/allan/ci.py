@@ -199,27 +199,48 @@ def identify_noise(y: np.ndarray, *, level0: _Lag1Sums | None = None) -> int | N
 
 
 def identify_clusters(
-    p: np.ndarray, m: int, L: int, *, whole_max: int = WHOLE_ID_MAX, piece: int = ID_PIECE
+    p: np.ndarray,
+    m: int,
+    L: int,
+    *,
+    whole_max: int = WHOLE_ID_MAX,
+    piece: int = ID_PIECE,
+    level0_sums=None,
 ) -> int | None:
     """Noise type α from the L cluster sums P[(k+1)m] − P[km] (m × the cluster means).
 
     ``p`` is the phase (cumulative sum) of the record. Sequences of more than ``whole_max``
     clusters are fed to a :class:`NoiseIdAccumulator` in pieces of ``piece`` clusters, so that
-    memory stays bounded; the decision is the same as on the whole sequence.
+    memory stays bounded; the decision is the same as on the whole sequence. ``level0_sums``,
+    if given, is a function (p, m, L) → (Σ y_k², Σ y_k y_(k+1), Σ_(j=1)^(L−1) P[jm]) of the
+    cluster sums y (the compiled pass of :mod:`imulib.allan.deviation`); the sequence y itself
+    is then built only if level 0 does not decide.
     """
     if L < MIN_NOISE_ID_POINTS:
         return None
     if L <= whole_max:
-        y = p[m : L * m + 1 : m] - p[: L * m : m]
+        y = None
+        if level0_sums is None:
+            y = p[m : L * m + 1 : m] - p[: L * m : m]
+            s2, lag, inner = dot(y, y), dot(y[:-1], y[1:]), float(p[m : (L - 1) * m + 1 : m].sum())
+        else:
+            s2, lag, inner = (float(v) for v in level0_sums(p, m, L))
         # Level 0 straight from the phase: Σ y_k = P[Lm] − P[0] telescopes, and by parts
         # Σ k y_k = (L − 1) P[Lm] − Σ_{j=1}^{L−1} P[jm], so no index ramp is built.
         level0 = _Lag1Sums()
-        level0.n, level0.first, level0.last = L, float(y[0]), float(y[-1])
+        level0.n, level0.first = L, float(p[m] - p[0])
+        level0.last = float(p[L * m] - p[(L - 1) * m])
         level0.s = float(p[L * m] - p[0])
-        level0.s2 = dot(y, y)
-        level0.lag = dot(y[:-1], y[1:])
-        ramp_sum = (L - 1) * float(p[L * m]) - float(p[m : (L - 1) * m + 1 : m].sum())
-        level0.st = ramp_sum - 0.5 * (L - 1) * level0.s
+        level0.s2, level0.lag = s2, lag
+        level0.st = (L - 1) * float(p[L * m]) - inner - 0.5 * (L - 1) * level0.s
+        if y is None:
+            r1 = level0.r1(detrend=True)
+            if r1 is None:
+                return None
+            done, alpha = _alpha_from_r1(r1, 0)
+            if done:
+                return alpha
+            y = p[m : L * m + 1 : m] - p[: L * m : m]
         return identify_noise(y, level0=level0)
     # Very long records: in pieces, as adev_stream does, so memory stays bounded.
     acc = NoiseIdAccumulator(L)

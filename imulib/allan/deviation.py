@@ -7,11 +7,11 @@ an :class:`AllanDeviation` with a χ² interval and the identified noise type at
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 import scipy.special
@@ -35,6 +35,11 @@ from .ci import (
 _BLOCK = 2**16
 #: Records at least this long share their τ between two threads in :func:`adev`.
 _THREADED_MIN = 2**17
+#: Whether :func:`adev` runs its compiled loops (:func:`_compiled`) on records of at least
+#: ``_COMPILED_MIN`` samples (shorter ones: the NumPy loops, faster than importing numba).
+#: False: the NumPy loops everywhere (the tests compare the two).
+COMPILED = True
+_COMPILED_MIN = 2**16
 
 
 @dataclass(frozen=True)
@@ -188,6 +193,9 @@ def finish(
 def centred_phase(x: np.ndarray) -> np.ndarray:
     """P[0] = 0, P[k] = Σ_{j<k}(x_j − x̄): the integrated, centred record in units of x·samples."""
     p = np.empty(x.size + 1)
+    if _compiled_for(x.size):
+        _compiled()[2](x, x.mean(), p)
+        return p
     p[0] = 0.0
     np.subtract(x, x.mean(), out=p[1:])
     np.cumsum(p[1:], out=p[1:])
@@ -220,9 +228,111 @@ def second_difference_sumsq(p: np.ndarray, m: int, n: int) -> float:
     return total
 
 
+#: Partial sums of the compiled loops: independent additions in flight (numba compiles
+#: without fastmath, so it may not reorder a single running sum itself).
+_LANES = 8
+
+
+def _second_difference_loop(p, m, n):
+    """Σ_{i<n} ((P[i+2m] − P[i+m]) − (P[i+m] − P[i]))²: the source of a compiled loop.
+
+    The terms of :func:`second_difference_sumsq` (the same differences, in the same order),
+    summed in ``_LANES`` interleaved partial sums instead of NumPy's pairwise blocks: one pass
+    over the phase, no intermediate arrays, and eight additions in flight where one running
+    sum would wait on each (about twice NumPy's three passes; numba without fastmath keeps the
+    arithmetic scalar). The two groupings agree to a few ε of the sum.
+    """
+    far, mid, near = p[2 * m :], p[m:], p
+    lanes = np.zeros(_LANES)
+    whole = n // _LANES * _LANES
+    for i in range(0, whole, _LANES):
+        for j in range(_LANES):
+            v = (far[i + j] - mid[i + j]) - (mid[i + j] - near[i + j])
+            lanes[j] += v * v
+    tail = 0.0
+    for i in range(whole, n):
+        v = (far[i] - mid[i]) - (mid[i] - near[i])
+        tail += v * v
+    return lanes.sum() + tail
+
+
+def _cluster_sums_loop(p, m, L):
+    """Level-0 sums of the noise identification straight from the phase: the source of a
+    compiled loop.
+
+    With the cluster sums y_k = P[(k+1)m] − P[km] (k < L), returns Σ y_k², Σ y_k y_(k+1) and
+    Σ_(j=1)^(L−1) P[jm], the sums :func:`imulib.allan.ci.identify_clusters` takes with NumPy
+    from a strided copy of y; here in one pass over the phase, without the copy, each in
+    ``_LANES`` partial sums.
+    """
+    q = p[: L * m + 1 : m]  # q[k] = P[km], k = 0..L
+    squares, lagged, inner = np.zeros(_LANES), np.zeros(_LANES), np.zeros(_LANES)
+    whole = (L - 1) // _LANES * _LANES  # lanes over k < L − 1, where y_(k+1) exists
+    for k in range(0, whole, _LANES):
+        for j in range(_LANES):
+            y, y_next = q[k + j + 1] - q[k + j], q[k + j + 2] - q[k + j + 1]
+            squares[j] += y * y
+            lagged[j] += y * y_next
+            inner[j] += q[k + j + 1]
+    s2 = lag = tail = 0.0
+    for k in range(whole, L - 1):
+        y, y_next = q[k + 1] - q[k], q[k + 2] - q[k + 1]
+        s2 += y * y
+        lag += y * y_next
+        tail += q[k + 1]
+    y = q[L] - q[L - 1]
+    s2 += y * y
+    return squares.sum() + s2, lagged.sum() + lag, inner.sum() + tail
+
+
+def _centred_phase_loop(x, mean, p):
+    """p[0] = 0, p[k+1] = p[k] + (x[k] − mean): NumPy's subtraction and cumulative sum of
+    :func:`centred_phase` in one pass, the same operations in the same order (source of a
+    compiled loop)."""
+    total = 0.0
+    p[0] = 0.0
+    for k in range(x.size):
+        total += x[k] - mean
+        p[k + 1] = total
+
+
+@functools.cache
+def _compiled():
+    """The three loops above compiled by numba, on first use (importing numba costs about
+    0.35 s, which whatever imports imulib.allan without analysing a long record should not
+    pay). They release the GIL, so the two threads of :func:`adev` run them side by side."""
+    from imulib.jit import njit
+
+    return njit(_second_difference_loop), njit(_cluster_sums_loop), njit(_centred_phase_loop)
+
+
+def _compiled_for(N: int) -> bool:
+    """Whether a record of N samples runs the compiled loops (:data:`COMPILED`)."""
+    return COMPILED and N >= _COMPILED_MIN
+
+
 def _one_tau(p: np.ndarray, N: int, m: int) -> tuple[float, int | None]:
     """The sum of squares and the noise type of one τ = m samples (see :func:`adev`)."""
-    return second_difference_sumsq(p, m, N + 1 - 2 * m), identify_clusters(p, m, N // m)
+    n = N + 1 - 2 * m
+    if _compiled_for(N):
+        sumsq, level0_sums, _ = _compiled()
+        return float(sumsq(p, m, n)), identify_clusters(p, m, N // m, level0_sums=level0_sums)
+    return second_difference_sumsq(p, m, n), identify_clusters(p, m, N // m)
+
+
+def _taus(p: np.ndarray, N: int, ms: list[int]) -> list[tuple[float, int | None]]:
+    """:func:`_one_tau` of every m; on a long record two threads share them: the calling
+    thread takes every other τ from the shortest, a worker the rest (the τ are independent, and
+    each τ's numbers are the same whichever thread computes them)."""
+    if N < _THREADED_MIN or len(ms) < 2 or (os.cpu_count() or 1) < 2:
+        return [_one_tau(p, N, m) for m in ms]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        other = pool.submit(lambda: [_one_tau(p, N, m) for m in ms[1::2]])
+        mine = [_one_tau(p, N, m) for m in ms[0::2]]
+        theirs = other.result()
+    done = [None] * len(ms)
+    done[0::2], done[1::2] = mine, theirs
+    return done
 
 
 def adev(
@@ -308,14 +418,7 @@ def adev(
     N = arr.size
     ms = averaging_factors(taus, rate, N, overlapping=True)
     p = centred_phase(arr)
-    # The τ are independent: two threads share them on a long record (NumPy releases the GIL
-    # in its loops); each τ's sum is the same whichever thread computes it.
-    work = partial(_one_tau, p, N)
-    if N >= _THREADED_MIN and len(ms) > 1 and (os.cpu_count() or 1) > 1:
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            done = list(pool.map(work, ms.tolist()))
-    else:
-        done = [work(m) for m in ms.tolist()]
+    done = _taus(p, N, ms.tolist())
     sumsq = np.array([s for s, _ in done], dtype=np.float64)
     n_terms = N + 1 - 2 * ms.astype(np.int64)
     ids = [i for _, i in done]
