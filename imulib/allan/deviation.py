@@ -349,8 +349,10 @@ def adev(
 
     σ²(τ) = Σ_{i=0}^{N−2m} (P_{i+2m} − 2P_{i+m} + P_i)² / (2 m² (N + 1 − 2m)), τ = m/rate_hz,
     with P the cumulative sum of the centred samples (NIST SP 1065 eq. 11 written for rate
-    samples). Each τ is one pass over the phase in cache-sized blocks
-    (:func:`second_difference_sumsq`); on a long record two threads share the τ.
+    samples). Each τ is one pass over the phase: in cache-sized NumPy blocks
+    (:func:`second_difference_sumsq`), or, from ``_COMPILED_MIN`` samples on, a compiled loop
+    that also takes the noise identification's sums straight from the phase (:func:`_compiled`);
+    on a long record two threads share the τ.
 
     Parameters
     ----------
