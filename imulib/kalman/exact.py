@@ -530,11 +530,11 @@ def _compiled():
     return njit(_group_steps), njit(_nis_steps)
 
 
-def _compiled_tail(A, K, HF, L_inv, zT, xT, nuT, nis_values, h) -> None:
+def _compiled_tail(groups, A, K, HF, L_inv, zT, xT, nuT, nis_values, h) -> None:
     """Steps h.. of every run by the compiled loops, the groups (axes) on ``THREADS`` threads."""
     group_steps, nis_steps = _compiled()
     jobs = []
-    for states, measured in _groups(A, K, HF):
+    for states, measured in groups:
         small = (
             tuple(states.tolist()),
             tuple(measured.tolist()),
@@ -583,9 +583,15 @@ def constant_gain_tail(
     # a 2 × 2 here, scipy 1.17, a third of the whole fast path's budget.)
     L_inv = np.linalg.inv(np.linalg.cholesky(S))
     plan = LinearRecursion(A, K)
-    if COMPILED and all(schur is None for _, _, schur in plan.components):
-        # Every component a single state (the thesis's models): compiled loops, one pass.
-        _compiled_tail(A, K, HF, L_inv, zT, xT, nuT, nis_values, h)
+    groups = _groups(A, K, HF)
+    if (
+        COMPILED
+        and all(schur is None for _, _, schur in plan.components)
+        and all(states.size and measured.size for states, measured in groups)
+    ):
+        # Every component a single state (the thesis's models) and every group of states
+        # measured: the compiled loops, one pass.
+        _compiled_tail(groups, A, K, HF, L_inv, zT, xT, nuT, nis_values, h)
         return A, 0.5 * (C + C.T)
     for part in blocks(xT.shape[2] - h):
         part = slice(h + part.start, h + part.stop)
