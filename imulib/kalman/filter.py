@@ -264,8 +264,7 @@ def _filter(
     xT = np.empty((B, n, N))
     nuT = np.empty((B, m, N))
     nis_values = np.empty((B, N))
-    # Every component measured at every step: a read-only view of m (writing N integers out
-    # cost a tenth of the fast path); otherwise filled step by step.
+    # All measured: a read-only view of m (writing N integers cost a tenth of the fast path).
     nis_dof = np.broadcast_to(np.int64(m), (N,)) if finite is None else np.full(N, m)
     P_head = np.empty((N, n, n))
     K_head = np.zeros((N, n, m))
