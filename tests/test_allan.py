@@ -303,6 +303,13 @@ def test_compiled_loops_equal_the_numpy_ones(monkeypatch):
                 )
             for f in ("alpha", "alpha_measured", "n", "m"):
                 np.testing.assert_array_equal(getattr(got, f), getattr(ref, f), err_msg=name)
+        # The τ shared by two threads: the serial numbers to the bit.
+        monkeypatch.setattr(deviation, "_THREADED_MIN", 1)
+        threaded = allan.adev(x, 100.0, "octave")
+        monkeypatch.setattr(deviation, "_THREADED_MIN", 1 << 60)
+        serial = allan.adev(x, 100.0, "octave")
+        for f in ("adev", "lo", "hi", "alpha", "edf", "n"):
+            np.testing.assert_array_equal(getattr(threaded, f), getattr(serial, f), err_msg=name)
 
 
 def test_compiled_kernels_on_short_and_ragged_sequences():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -321,17 +322,31 @@ def _one_tau(p: np.ndarray, N: int, m: int) -> tuple[float, int | None]:
 
 
 def _taus(p: np.ndarray, N: int, ms: list[int]) -> list[tuple[float, int | None]]:
-    """:func:`_one_tau` of every m; on a long record two threads share them: the calling
-    thread takes every other τ from the shortest, a worker the rest (the τ are independent, and
-    each τ's numbers are the same whichever thread computes them)."""
+    """:func:`_one_tau` of every m; on a long record two threads share them.
+
+    The calling thread and one worker each take the next τ not yet taken (shortest first, the
+    costliest noise identifications), so that neither waits on the other while work is left,
+    on a loaded machine too. The τ are independent: each τ's numbers are the same whichever
+    thread computes them.
+    """
     if N < _THREADED_MIN or len(ms) < 2 or (os.cpu_count() or 1) < 2:
         return [_one_tau(p, N, m) for m in ms]
+    done: list = [None] * len(ms)
+    pending = iter(range(len(ms)))
+    lock = threading.Lock()
+
+    def drain() -> None:
+        while True:
+            with lock:
+                j = next(pending, None)
+            if j is None:
+                return
+            done[j] = _one_tau(p, N, ms[j])
+
     with ThreadPoolExecutor(max_workers=1) as pool:
-        other = pool.submit(lambda: [_one_tau(p, N, m) for m in ms[1::2]])
-        mine = [_one_tau(p, N, m) for m in ms[0::2]]
-        theirs = other.result()
-    done = [None] * len(ms)
-    done[0::2], done[1::2] = mine, theirs
+        other = pool.submit(drain)
+        drain()
+        other.result()
     return done
 
 
