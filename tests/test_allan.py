@@ -313,22 +313,22 @@ def test_compiled_loops_equal_the_numpy_ones(monkeypatch):
 
 
 def test_compiled_kernels_on_short_and_ragged_sequences():
-    # Every length from below one set of lanes to several, against the textbook sums (SP 1065
-    # eq. 11's numerator; Σy², Σ y_k y_(k+1), Σ P[jm] of the cluster sums) and the phase
-    # against NumPy's subtraction and cumulative sum to the bit.
+    # Lengths from below one set of lanes to several blocks, ragged ends, against the
+    # textbook sums (SP 1065 eq. 11's numerator; Σy², Σ y_k y_(k+1), Σ P[jm] of the cluster
+    # sums) and the phase against NumPy's subtraction and cumulative sum to the bit.
     from imulib.allan import deviation
 
     sumsq, cluster_sums, phase = deviation._compiled()
-    x = np.random.default_rng(22).standard_normal(400) + 0.3
+    x = np.random.default_rng(22).standard_normal(4500) + 0.3
     p = np.concatenate([[0.0], np.cumsum(x - x.mean())])
     got = np.empty(x.size + 1)
     phase(x, x.mean(), got)
     np.testing.assert_array_equal(got, p)
     for m in (1, 2, 3, 7, 8, 9, 13):
-        for n in range(1, x.size + 1 - 2 * m, 5):
+        for n in [*range(1, 40), 2047, 2048, 2049, 4097, x.size + 1 - 2 * m]:
             v = p[2 * m : 2 * m + n] - 2.0 * p[m : m + n] + p[:n]
             assert sumsq(p, m, n) == pytest.approx(float(v @ v), rel=1e-13)
-        for L in range(2, x.size // m, 3):
+        for L in [*range(2, 40), x.size // m]:
             y = p[m : L * m + 1 : m] - p[: L * m : m]
             s2, lag, inner = cluster_sums(p, m, L)
             assert s2 == pytest.approx(float(y @ y), rel=1e-13)

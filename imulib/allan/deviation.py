@@ -232,29 +232,43 @@ def second_difference_sumsq(p: np.ndarray, m: int, n: int) -> float:
 #: Partial sums of the compiled loops: independent additions in flight (numba compiles
 #: without fastmath, so it may not reorder a single running sum itself).
 _LANES = 8
+#: Terms per block of the compiled second differences (a 16 kB buffer, in the L1 cache).
+_TERMS_BLOCK = 2048
 
 
 def _second_difference_loop(p, m, n):
     """Σ_{i<n} ((P[i+2m] − P[i+m]) − (P[i+m] − P[i]))²: the source of a compiled loop.
 
     The terms of :func:`second_difference_sumsq` (the same differences, in the same order),
-    summed in ``_LANES`` interleaved partial sums instead of NumPy's pairwise blocks: one pass
-    over the phase, no intermediate arrays, and eight additions in flight where one running
-    sum would wait on each (about twice NumPy's three passes; numba without fastmath keeps the
-    arithmetic scalar). The two groupings agree to a few ε of the sum.
+    in one pass over the phase without intermediate arrays of its length: block by block, the
+    squared terms into a small buffer (a loop without a running sum, which the compiler
+    vectorises), then added in eight interleaved partial sums (eight additions in flight where
+    one running sum would wait on each). 1.5 times the speed of one scalar loop doing both,
+    about three times NumPy's three passes. The grouping of the sum differs from NumPy's
+    pairwise one by a few ε of the sum.
     """
     far, mid, near = p[2 * m :], p[m:], p
-    lanes = np.zeros(_LANES)
-    whole = n // _LANES * _LANES
-    for i in range(0, whole, _LANES):
-        for j in range(_LANES):
-            v = (far[i + j] - mid[i + j]) - (mid[i + j] - near[i + j])
-            lanes[j] += v * v
-    tail = 0.0
-    for i in range(whole, n):
-        v = (far[i] - mid[i]) - (mid[i] - near[i])
-        tail += v * v
-    return lanes.sum() + tail
+    squares = np.empty(_TERMS_BLOCK)
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = tail = 0.0
+    for start in range(0, n, _TERMS_BLOCK):
+        k = min(_TERMS_BLOCK, n - start)
+        a, b, c = far[start : start + k], mid[start : start + k], near[start : start + k]
+        for i in range(k):
+            v = (a[i] - b[i]) - (b[i] - c[i])
+            squares[i] = v * v
+        whole = k // _LANES * _LANES
+        for i in range(0, whole, _LANES):
+            s0 += squares[i]
+            s1 += squares[i + 1]
+            s2 += squares[i + 2]
+            s3 += squares[i + 3]
+            s4 += squares[i + 4]
+            s5 += squares[i + 5]
+            s6 += squares[i + 6]
+            s7 += squares[i + 7]
+        for i in range(whole, k):
+            tail += squares[i]
+    return (((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))) + tail
 
 
 def _cluster_sums_loop(p, m, L):
