@@ -7,11 +7,12 @@ an :class:`AllanDeviation` with a χ² interval and the identified noise type at
 
 from __future__ import annotations
 
+import functools
 import os
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 import scipy.special
@@ -35,6 +36,11 @@ from .ci import (
 _BLOCK = 2**16
 #: Records at least this long share their τ between two threads in :func:`adev`.
 _THREADED_MIN = 2**17
+#: Whether :func:`adev` runs its compiled loops (:func:`_compiled`) on records of at least
+#: ``_COMPILED_MIN`` samples (shorter ones: the NumPy loops, faster than importing numba).
+#: False: the NumPy loops everywhere (the tests compare the two).
+COMPILED = True
+_COMPILED_MIN = 2**16
 
 
 @dataclass(frozen=True)
@@ -188,6 +194,9 @@ def finish(
 def centred_phase(x: np.ndarray) -> np.ndarray:
     """P[0] = 0, P[k] = Σ_{j<k}(x_j − x̄): the integrated, centred record in units of x·samples."""
     p = np.empty(x.size + 1)
+    if _compiled_for(x.size):
+        _compiled()[2](x, x.mean(), p)
+        return p
     p[0] = 0.0
     np.subtract(x, x.mean(), out=p[1:])
     np.cumsum(p[1:], out=p[1:])
@@ -220,9 +229,139 @@ def second_difference_sumsq(p: np.ndarray, m: int, n: int) -> float:
     return total
 
 
+#: Partial sums of the compiled loops: independent additions in flight (numba compiles
+#: without fastmath, so it may not reorder a single running sum itself).
+_LANES = 8
+#: Terms per block of the compiled second differences (a 16 kB buffer, in the L1 cache).
+_TERMS_BLOCK = 2048
+
+
+def _second_difference_loop(p, m, n):
+    """Σ_{i<n} ((P[i+2m] − P[i+m]) − (P[i+m] − P[i]))²: the source of a compiled loop.
+
+    The terms of :func:`second_difference_sumsq` (the same differences, in the same order),
+    in one pass over the phase without intermediate arrays of its length: block by block, the
+    squared terms into a small buffer (a loop without a running sum, which the compiler
+    vectorises), then added in eight interleaved partial sums (eight additions in flight where
+    one running sum would wait on each). 1.5 times the speed of one scalar loop doing both,
+    about three times NumPy's three passes. The grouping of the sum differs from NumPy's
+    pairwise one by a few ε of the sum.
+    """
+    far, mid, near = p[2 * m :], p[m:], p
+    squares = np.empty(_TERMS_BLOCK)
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = tail = 0.0
+    for start in range(0, n, _TERMS_BLOCK):
+        k = min(_TERMS_BLOCK, n - start)
+        a, b, c = far[start : start + k], mid[start : start + k], near[start : start + k]
+        for i in range(k):
+            v = (a[i] - b[i]) - (b[i] - c[i])
+            squares[i] = v * v
+        whole = k // _LANES * _LANES
+        for i in range(0, whole, _LANES):
+            s0 += squares[i]
+            s1 += squares[i + 1]
+            s2 += squares[i + 2]
+            s3 += squares[i + 3]
+            s4 += squares[i + 4]
+            s5 += squares[i + 5]
+            s6 += squares[i + 6]
+            s7 += squares[i + 7]
+        for i in range(whole, k):
+            tail += squares[i]
+    return (((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))) + tail
+
+
+def _cluster_sums_loop(p, m, L):
+    """Level-0 sums of the noise identification straight from the phase: the source of a
+    compiled loop.
+
+    With the cluster sums y_k = P[(k+1)m] − P[km] (k < L), returns Σ y_k², Σ y_k y_(k+1) and
+    Σ_(j=1)^(L−1) P[jm], the sums :func:`imulib.allan.ci.identify_clusters` takes with NumPy
+    from a strided copy of y; here in one pass over the phase, without the copy, each in
+    ``_LANES`` partial sums.
+    """
+    q = p[: L * m + 1 : m]  # q[k] = P[km], k = 0..L
+    squares, lagged, inner = np.zeros(_LANES), np.zeros(_LANES), np.zeros(_LANES)
+    whole = (L - 1) // _LANES * _LANES  # lanes over k < L − 1, where y_(k+1) exists
+    for k in range(0, whole, _LANES):
+        for j in range(_LANES):
+            y, y_next = q[k + j + 1] - q[k + j], q[k + j + 2] - q[k + j + 1]
+            squares[j] += y * y
+            lagged[j] += y * y_next
+            inner[j] += q[k + j + 1]
+    s2 = lag = tail = 0.0
+    for k in range(whole, L - 1):
+        y, y_next = q[k + 1] - q[k], q[k + 2] - q[k + 1]
+        s2 += y * y
+        lag += y * y_next
+        tail += q[k + 1]
+    y = q[L] - q[L - 1]
+    s2 += y * y
+    return squares.sum() + s2, lagged.sum() + lag, inner.sum() + tail
+
+
+def _centred_phase_loop(x, mean, p):
+    """p[0] = 0, p[k+1] = p[k] + (x[k] − mean): NumPy's subtraction and cumulative sum of
+    :func:`centred_phase` in one pass, the same operations in the same order (source of a
+    compiled loop)."""
+    total = 0.0
+    p[0] = 0.0
+    for k in range(x.size):
+        total += x[k] - mean
+        p[k + 1] = total
+
+
+@functools.cache
+def _compiled():
+    """The three loops above compiled by numba, on first use (importing numba costs about
+    0.35 s, which whatever imports imulib.allan without analysing a long record should not
+    pay). They release the GIL, so the two threads of :func:`adev` run them side by side."""
+    from imulib.jit import njit
+
+    return njit(_second_difference_loop), njit(_cluster_sums_loop), njit(_centred_phase_loop)
+
+
+def _compiled_for(N: int) -> bool:
+    """Whether a record of N samples runs the compiled loops (:data:`COMPILED`)."""
+    return COMPILED and N >= _COMPILED_MIN
+
+
 def _one_tau(p: np.ndarray, N: int, m: int) -> tuple[float, int | None]:
     """The sum of squares and the noise type of one τ = m samples (see :func:`adev`)."""
-    return second_difference_sumsq(p, m, N + 1 - 2 * m), identify_clusters(p, m, N // m)
+    n = N + 1 - 2 * m
+    if _compiled_for(N):
+        sumsq, level0_sums, _ = _compiled()
+        return float(sumsq(p, m, n)), identify_clusters(p, m, N // m, level0_sums=level0_sums)
+    return second_difference_sumsq(p, m, n), identify_clusters(p, m, N // m)
+
+
+def _taus(p: np.ndarray, N: int, ms: list[int]) -> list[tuple[float, int | None]]:
+    """:func:`_one_tau` of every m; on a long record two threads share them.
+
+    The calling thread and one worker each take the next τ not yet taken (shortest first, the
+    costliest noise identifications), so that neither waits on the other while work is left,
+    on a loaded machine too. The τ are independent: each τ's numbers are the same whichever
+    thread computes them.
+    """
+    if N < _THREADED_MIN or len(ms) < 2 or (os.cpu_count() or 1) < 2:
+        return [_one_tau(p, N, m) for m in ms]
+    done: list = [None] * len(ms)
+    pending = iter(range(len(ms)))
+    lock = threading.Lock()
+
+    def drain() -> None:
+        while True:
+            with lock:
+                j = next(pending, None)
+            if j is None:
+                return
+            done[j] = _one_tau(p, N, ms[j])
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        other = pool.submit(drain)
+        drain()
+        other.result()
+    return done
 
 
 def adev(
@@ -239,8 +378,10 @@ def adev(
 
     σ²(τ) = Σ_{i=0}^{N−2m} (P_{i+2m} − 2P_{i+m} + P_i)² / (2 m² (N + 1 − 2m)), τ = m/rate_hz,
     with P the cumulative sum of the centred samples (NIST SP 1065 eq. 11 written for rate
-    samples). Each τ is one pass over the phase in cache-sized blocks
-    (:func:`second_difference_sumsq`); on a long record two threads share the τ.
+    samples). Each τ is one pass over the phase: in cache-sized NumPy blocks
+    (:func:`second_difference_sumsq`), or, from ``_COMPILED_MIN`` samples on, a compiled loop
+    that also takes the noise identification's sums straight from the phase (:func:`_compiled`);
+    on a long record two threads share the τ.
 
     Parameters
     ----------
@@ -308,14 +449,7 @@ def adev(
     N = arr.size
     ms = averaging_factors(taus, rate, N, overlapping=True)
     p = centred_phase(arr)
-    # The τ are independent: two threads share them on a long record (NumPy releases the GIL
-    # in its loops); each τ's sum is the same whichever thread computes it.
-    work = partial(_one_tau, p, N)
-    if N >= _THREADED_MIN and len(ms) > 1 and (os.cpu_count() or 1) > 1:
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            done = list(pool.map(work, ms.tolist()))
-    else:
-        done = [work(m) for m in ms.tolist()]
+    done = _taus(p, N, ms.tolist())
     sumsq = np.array([s for s, _ in done], dtype=np.float64)
     n_terms = N + 1 - 2 * ms.astype(np.int64)
     ids = [i for _, i in done]
