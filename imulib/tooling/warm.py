@@ -57,8 +57,38 @@ def _position() -> None:
     navigation.smooth_position(pos)
 
 
+def _kalman() -> None:
+    """The constant-gain fast path of :func:`imulib.kalman.run`: the thesis's constant-velocity
+    and Wiener models (velocity and acceleration measured), one and two axes, single and
+    batched runs (the compiled tail is built per axis size)."""
+    from imulib import kalman, models
+
+    rng = np.random.default_rng(0)
+    for build, measure in (
+        (models.constant_velocity, "velocity"),
+        (models.constant_acceleration, "acceleration"),
+    ):
+        for axes in (1, 2, 3):
+            model = build(0.02, 1e-3, 1e-4, axes=axes, measure=measure)
+            n, m = model.F.shape[0], model.H.shape[0]
+            z = rng.normal(0.0, 1e-2, (400, m))
+            kalman.run(model, z, x0=np.zeros(n), P0=np.eye(n))
+            kalman.run_many(model, np.stack([z, z]), x0=np.zeros(n), P0=np.eye(n))
+
+
+def _allan() -> None:
+    """The Allan deviation's compiled loops (records of 2**16 samples or more) and the
+    streamed pass over integer counts."""
+    from imulib import allan
+
+    rng = np.random.default_rng(0)
+    allan.adev(rng.normal(size=2**16 + 1), 100.0, "octave")
+    for dtype in (np.int16, np.uint8, np.int32):
+        allan.adev_stream(rng.integers(0, 100, 5000).astype(dtype), 100.0, allow_counts=True)
+
+
 #: Groups of calls that together compile every loop (:func:`dispatchers`), one process each.
-GROUPS = {"attitude": (_attitude,), "position": (_position,)}
+GROUPS = {"attitude": (_attitude,), "position": (_position, _kalman, _allan)}
 
 
 def _run_group(name: str) -> tuple[str, float]:
