@@ -28,8 +28,6 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-import imulib
-
 
 def _attitude() -> None:
     """The attitude EKF (9 and 18 states, accelerometer gate, magnetometer with its gate,
@@ -108,7 +106,7 @@ def dispatchers() -> dict[str, object]:
     from imulib import jit
 
     found = {}
-    for info in pkgutil.walk_packages(imulib.__path__, "imulib."):
+    for info in pkgutil.walk_packages([str(jit.PACKAGE)], "imulib."):
         path = jit.PACKAGE.parent.joinpath(*info.name.split("."))
         path = path / "__init__.py" if info.ispkg else path.with_suffix(".py")
         if "jit" not in path.read_text("utf-8") or not jit._imports(path)[0]:
