@@ -33,10 +33,10 @@ which a command that does not need it should not pay.
 
 from __future__ import annotations
 
-import ast
 import functools
 import hashlib
 import os
+import re
 from pathlib import Path
 
 import numba
@@ -47,23 +47,24 @@ __all__ = ["njit", "prange", "source_digest", "CACHE_DIR"]
 PACKAGE = Path(__file__).resolve().parent
 
 
+#: ``from <dots or imulib.><module> import <names>`` (one line, or names in parentheses), at any
+#: indent: the kernels of the Kalman and Allan modules import this module inside a function.
+_FROM_IMPORT = re.compile(
+    r"^[ \t]*from[ \t]+(\.+|imulib\b\.?)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]+)", re.M
+)
+
+
 def _imports(path: Path, package: Path = PACKAGE) -> tuple[bool, set[Path]]:
     """Whether the module at ``path`` imports this one, and the files of ``package`` it imports."""
     files, compiles = set(), False
-    for node in ast.walk(ast.parse(path.read_text("utf-8"))):
-        if not isinstance(node, ast.ImportFrom):
-            continue
-        if node.level:
-            base = path.parents[node.level - 1]
-        elif (node.module or "").split(".")[0] == "imulib":
-            base = package.parent
-        else:
-            continue
-        target = base.joinpath(*(node.module or "").split(".")) if node.module else base
-        names = [alias.name for alias in node.names]
+    for dots, module, names in _FROM_IMPORT.findall(path.read_text("utf-8")):
+        base = path.parents[len(dots) - 1] if dots.startswith(".") else package.parent
+        parts = ([] if dots.startswith(".") else ["imulib"]) + [m for m in module.split(".") if m]
+        target = base.joinpath(*parts)
+        names = [n.split(" as ")[0].strip() for n in names.strip("()").split(",")]
         compiles |= target == package / "jit"  # from .jit import njit (a compiled loop)
         candidates = {target.with_suffix(".py"), target / "__init__.py"}
-        candidates |= {target / f"{name}.py" for name in names}
+        candidates |= {target / f"{name}.py" for name in names if name}
         files |= {f for f in candidates if f.is_file()}
     return compiles, files
 
@@ -73,7 +74,7 @@ def source_digest(package: Path = PACKAGE) -> str:
     numba and NumPy versions: what the machine code in the cache depends on."""
     files: set[Path] = set()
     for path in package.rglob("*.py"):
-        if "jit" not in path.read_text("utf-8"):  # cheap: parse only the candidates
+        if "jit import" not in path.read_text("utf-8"):  # cheap: parse only the candidates
             continue
         compiles, imported = _imports(path, package)
         if compiles:

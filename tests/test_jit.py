@@ -48,6 +48,8 @@ def _copy_package(tmp_path) -> Path:
         ("kalman/_core_compiled.py", True),  # compiled itself
         ("quaternion.py", True),  # imported by a compiled module: its code is compiled in
         ("jit.py", True),  # the settings
+        ("kalman/exact.py", True),  # imports imulib.jit inside a function (numba loads lazily)
+        ("allan/ci.py", True),  # imported by a compiled module (allan/deviation.py)
         ("sensors.py", False),  # no compiled loop depends on it
         ("tooling/warm.py", False),
     ],

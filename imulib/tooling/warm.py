@@ -109,7 +109,7 @@ def dispatchers() -> dict[str, object]:
     for info in pkgutil.walk_packages([str(jit.PACKAGE)], "imulib."):
         path = jit.PACKAGE.parent.joinpath(*info.name.split("."))
         path = path / "__init__.py" if info.ispkg else path.with_suffix(".py")
-        if "jit" not in path.read_text("utf-8") or not jit._imports(path)[0]:
+        if "jit import" not in path.read_text("utf-8") or not jit._imports(path)[0]:
             continue
         module = importlib.import_module(info.name)
         for attr, value in vars(module).items():
