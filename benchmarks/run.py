@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import subprocess
@@ -126,8 +127,8 @@ GOALS = (
      lambda r: r["seconds"] <= 0.4 * r["reference_seconds"]),
     ("allan-month-stream", "seconds", "< 8 s, ≤ 300 MB",
      lambda r: r["seconds"] < 8.0 and r["peak_mb"] <= 300),
-    ("decode-pololu-2M", "ratio", "≥ 1× pandas, ≤ 3× the file in memory",
-     lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]),
+    *((f"decode-{fmt}-2M", "decode", "≥ 1× pandas, ≤ 3× the file in memory",
+       lambda r: r["ratio"] >= 1.0 and r["peak_mb"] <= 3 * r["file_mb"]) for fmt in _FORMAT_LINES),
     *((f"read-log-overhead-{fmt}", "overhead", "output + a constant: growth ≤ 1 MB",
        lambda r: r["growth_mb"] <= 1.0) for fmt in _FORMAT_LINES),
 )  # fmt: skip
@@ -159,6 +160,8 @@ def _measured(measure, name, r) -> str:
         return f"{r['seconds'] / r['reference_seconds']:.2f}× the time"
     if measure == "seconds":
         return f"{r['seconds']:.1f} s, {r['peak_mb']:.0f} MB"
+    if measure == "decode":
+        return f"{r['ratio']:.2f}×, {r['peak_mb'] / r['file_mb']:.2f}× the file"
     return f"{r['overhead_small_mb']:.1f} → {r['overhead_large_mb']:.1f} MB ({r['growth_mb']:+.2f})"
 
 
@@ -341,12 +344,24 @@ def cli_child(argv):
                "stdout": out.getvalue()}, sys.stdout)  # fmt: skip
 
 
-def pandas_child(out_csv):
+#: How pandas reads each format for the decode reference (separator, the number columns): the
+#: same text, split but not checked; the AHRS lines keep "!ANG:roll" as one text column.
+_PANDAS_READ = {
+    "pololu": (r"\s+", [1, 2, 3, 5, 6, 7]),
+    "pololu-legacy": (r"\s+", [2, 4, 6, 9, 11, 13]),
+    "pololu-gyro": (r"\s+", [2, 4, 6]),
+    "pololu-ahrs": (",", None),
+    "columns": (r"\s+", None),
+}
+
+
+def pandas_child(out_csv, fmt="pololu", log=POLOLU_FILE):
     """The reference: pandas parses the same text (no checks) and writes it back."""
     import pandas as pd
 
+    sep, usecols = _PANDAS_READ[fmt]
     t0 = time.perf_counter()
-    frame = pd.read_csv(POLOLU_FILE, sep=r"\s+", header=None, usecols=[1, 2, 3, 5, 6, 7])
+    frame = pd.read_csv(log, sep=sep, header=None, usecols=usecols)
     frame.to_csv(out_csv, index=False)
     json.dump({"seconds": time.perf_counter() - t0, "peak_mb": peak_mb()}, sys.stdout)
 
@@ -411,6 +426,78 @@ json.dump({"seconds": seconds, "peak_mb": hwm(), "imports_mb": base, "output_mb"
 COLUMNS_FILE = HERE / "columns-2M.log"
 
 
+def make_columns_file():
+    """The 2,000,000-line ``columns`` log (t_ms and three raw counts, 60 MB, 100 Hz), once."""
+    if not (COLUMNS_FILE.exists() and COLUMNS_FILE.stat().st_size == 30 * POLOLU_LINES):
+        rng = np.random.default_rng(2025)
+        t = 10_000_000 + 10 * np.arange(POLOLU_LINES)
+        counts = np.rint([0, 0, 16393] + rng.normal(0.0, 17.0, (POLOLU_LINES, 3))).astype(int)
+        with open(COLUMNS_FILE.with_suffix(".tmp"), "w") as fh:
+            np.savetxt(fh, np.column_stack([t, counts]), fmt="%d %6d %6d %6d")
+        COLUMNS_FILE.with_suffix(".tmp").replace(COLUMNS_FILE)
+
+
+def write_format_lines(path, fmt, lines):
+    """``lines`` lines of a text format (_FORMAT_LINES), seeded by their number."""
+    template = _FORMAT_LINES[fmt][0]
+    rng = np.random.default_rng(lines)
+    v = np.rint([0, 0, 16393, 2000, -1500, 3000] + rng.normal(0, 17.0, (lines, 6)))
+    with open(path, "w") as fh:
+        for k, (a, b, c, d, e, f) in enumerate(v.astype(int).tolist()):
+            fh.write(template.format(t=10_000_000 + 10 * k, a=a, b=b, c=c, d=d, e=e, f=f) + "\n")
+
+
+def decode_cases(repeat=3):
+    """``decode-<format>-2M`` for the text formats other than ``pololu`` (that one is in
+    :func:`pololu_cases`): ``imulib decode`` of 2,000,000 lines in a child process, best of
+    ``repeat``, its peak RSS the memory; reference: pandas ``read_csv`` + ``to_csv`` of the same
+    text (:data:`_PANDAS_READ`), best of ``repeat``. The ``columns`` log is the 60 MB one of
+    :func:`read_log_memory_cases`; the others are generated once into ``benchmarks/`` (not
+    committed). Every output is compared with the reference's numbers."""
+    import pandas as pd
+
+    make_columns_file()
+    rows = []
+    for fmt in ("pololu-legacy", "pololu-gyro", "pololu-ahrs", "columns"):
+        log = COLUMNS_FILE if fmt == "columns" else HERE / f"{fmt}-2M.log"
+        if not log.exists():
+            write_format_lines(log.with_suffix(".tmp"), fmt, POLOLU_LINES)
+            log.with_suffix(".tmp").replace(log)
+        extra = _FORMAT_LINES[fmt][1]
+        options = (["--columns", ",".join(extra["columns"])] if fmt == "columns"
+                   else ["--rate", str(extra["rate_hz"])])  # fmt: skip
+        out_csv, ref_csv = HERE / f"{fmt}-2M.csv", HERE / f"{fmt}-2M-reference.csv"
+        runs = [_child("--cli-child", "decode", str(log), "--format", fmt, *options, "-q", "-o",
+                       str(out_csv), "--force") for _ in range(repeat)]  # fmt: skip
+        refs = [_child("--pandas-child", os.pathsep.join([str(ref_csv), fmt, str(log)]))
+                for _ in range(repeat)]  # fmt: skip
+        run, ref = min(runs, key=lambda r: r["seconds"]), min(refs, key=lambda r: r["seconds"])
+        assert run["status"] == 0, run
+        ours, theirs = pd.read_csv(out_csv).to_numpy(), pd.read_csv(ref_csv)
+        theirs = theirs.iloc[:, -ours.shape[1] + 1 :].to_numpy(np.float64)  # the last columns
+        ratio = ours[:, -1] / theirs[:, -1]  # SI / file units: one constant factor
+        diff = float(np.max(np.abs(ratio / ratio[0] - 1)))
+        out_csv.unlink()
+        ref_csv.unlink()
+        file_mb = log.stat().st_size / 1e6
+        r = row(f"decode-{fmt}-2M", POLOLU_LINES, run["seconds"], ref["seconds"], diff,
+                f"pandas read_csv + to_csv, unchecked (peak {ref['peak_mb']:.0f} MB)",
+                file_mb=file_mb)  # fmt: skip
+        r["peak_mb"] = run["peak_mb"]  # the child's own peak
+        rows.append(r)
+        print(
+            f"{r['name']}: {run['seconds']:.2f} s, peak {run['peak_mb']:.0f} MB "
+            f"({run['peak_mb'] / file_mb:.2f}× the file); pandas {ref['seconds']:.2f} s"
+        )
+    return rows
+
+
+def _child(*args):
+    proc = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    return json.loads(proc.stdout)
+
+
 def read_log_memory_cases():
     """``read-log-*-2M``: read_log's peak memory against its output arrays (pololu, columns).
 
@@ -419,13 +506,7 @@ def read_log_memory_cases():
     ``peak_mb - imports_mb - output_mb`` is what reading costs beyond its result.
     """
     make_pololu_file()
-    if not (COLUMNS_FILE.exists() and COLUMNS_FILE.stat().st_size == 30 * POLOLU_LINES):
-        rng = np.random.default_rng(2025)
-        t = 10_000_000 + 10 * np.arange(POLOLU_LINES)
-        counts = np.rint([0, 0, 16393] + rng.normal(0.0, 17.0, (POLOLU_LINES, 3))).astype(int)
-        with open(COLUMNS_FILE.with_suffix(".tmp"), "w") as fh:
-            np.savetxt(fh, np.column_stack([t, counts]), fmt="%d %6d %6d %6d")
-        COLUMNS_FILE.with_suffix(".tmp").replace(COLUMNS_FILE)
+    make_columns_file()
 
     def child(*args):
         proc = subprocess.run([sys.executable, "-c", _READ_LOG_CHILD, *map(str, args)],
@@ -622,7 +703,7 @@ def main(argv=None):
         cli_child(args.cli_child)
         return 0
     if args.pandas_child:
-        pandas_child(args.pandas_child)
+        pandas_child(*args.pandas_child.split(os.pathsep))
         return 0
     if args.only_logs:
         old = json.loads((HERE / "results.json").read_text())
@@ -658,7 +739,8 @@ def main(argv=None):
     if "allan" in groups:
         results += allan_cases((50_000, 882_472), np.random.default_rng(1))
     if "logs" in groups:
-        results += pololu_cases() + read_log_memory_cases() + read_log_overhead_cases()
+        results += pololu_cases() + decode_cases() + read_log_memory_cases()
+        results += read_log_overhead_cases()
     if "track" in groups:
         results += track_cases()
     if "month" in groups:

@@ -86,8 +86,8 @@ CANDIDATES = [
 
 @pytest.mark.parametrize("line", CANDIDATES)
 def test_class3_fast_and_slow_parsers_accept_the_same_lines(tmp_path, monkeypatch, line):
-    """The same line, (a) in a chunk of its own good neighbours (the fast path's chance),
-    (b) with the fast path switched off, (c) in a chunk with another bad line: the same
+    """The same line, (a) in a chunk of its own good neighbours (the fast paths' chance),
+    (b) with the fast paths switched off, (c) in a chunk with another bad line: the same
     values, the same skipped lines and reasons (README: "both accept exactly the same text")."""
     before, after = good_lines(49), good_lines(49, 51)
 
@@ -98,7 +98,8 @@ def test_class3_fast_and_slow_parsers_accept_the_same_lines(tmp_path, monkeypatc
     fast, fast_skipped = lenient(before + line + "\n" + after, "a.txt")
     other_bad = before + line + "\n" + after + "2510 x 0 9.8\n"
     mixed, mixed_skipped = lenient(other_bad, "c.txt")
-    with monkeypatch.context() as m:
+    with monkeypatch.context() as m:  # the token path (imulib.logs.tokens) and pandas' off
+        m.setattr(imulib.logs._Scan, "_tokenized", lambda self, chunk, first: False)
         m.setattr(imulib.logs._Scan, "_fast", lambda self, chunk, first: False)
         slow, slow_skipped = lenient(before + line + "\n" + after, "b.txt")
     pd.testing.assert_frame_equal(fast, slow)

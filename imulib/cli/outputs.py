@@ -95,7 +95,7 @@ def write(outputs: Outputs, path: Path, write) -> None:
         raise CliError(f"{path}: could not be written ({e.strerror or e})") from None
 
 
-_CSV_ROWS = 20_000  # rows formatted at a time by write_table (a few MB of text)
+_CSV_ROWS = 1 << 16  # rows formatted at a time by write_table (about 10 MB of text)
 
 
 def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> None:
@@ -108,9 +108,25 @@ def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> No
 
 
 def write_table(frame: pd.DataFrame, path: Path) -> None:
-    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same text as
-    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory, and faster
-    (25 s against 33 s for the bench's 2 million rows of 7 columns)."""
+    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same bytes as
+    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory.
+
+    The text is assembled by NumPy, not by a Python call per value: each column of a block of
+    rows becomes a matrix of characters, one row per value, padded with NUL bytes
+    (:func:`_column_text`); the matrices are laid side by side with the separators, and the
+    non-NUL bytes in row order are the CSV text. :func:`write_table_repr` (one ``repr`` per
+    value, the previous writer) is the reference the tests compare it with byte for byte.
+    """
+    columns = [frame[c].to_numpy() for c in frame.columns]
+    with open(path, "wb") as fh:
+        fh.write((",".join(map(str, frame.columns)) + "\n").encode("utf-8"))
+        for start in range(0, len(frame), _CSV_ROWS):
+            blocks = [_column_text(col[start : start + _CSV_ROWS]) for col in columns]
+            fh.write(_joined(blocks))
+
+
+def write_table_repr(frame: pd.DataFrame, path: Path) -> None:
+    """:func:`write_table` by one ``repr`` per value: the reference of its text."""
     columns = [frame[c].to_numpy() for c in frame.columns]
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(map(str, frame.columns)) + "\n")
@@ -125,6 +141,99 @@ def _reprs(values: np.ndarray) -> list:
     for i in np.flatnonzero(np.isnan(values)):
         text[i] = ""
     return text
+
+
+def _joined(blocks) -> bytes:
+    """The CSV bytes of a block of rows from each column's NUL-padded character matrix."""
+    rows = blocks[0].shape[0]
+    chars = np.empty((rows, sum(b.shape[1] + 1 for b in blocks)), np.uint8)
+    at = 0
+    for j, block in enumerate(blocks):
+        chars[:, at : at + block.shape[1]] = block
+        at += block.shape[1]
+        chars[:, at] = ord("\n") if j == len(blocks) - 1 else ord(",")
+        at += 1
+    return chars[chars != 0].tobytes()
+
+
+def _column_text(values: np.ndarray) -> np.ndarray:
+    """``repr`` of each value ("" for NaN) as the rows of a NUL-padded uint8 matrix.
+
+    A decimal with at most 15 significant digits, parsed or computed as ``k / 10**d``, is the
+    double nearest to it, and no shorter decimal rounds to that double (15 digits survive the
+    round trip), so its repr is that decimal, written from the integer ``k``
+    (:func:`_decimal_text`): times, parsed decimals. Other values (counts times a
+    sensitivity) take few distinct values in a block of rows: each distinct bit pattern is
+    formatted once (so -0.0 and 0.0 stay apart). Anything else: one repr per value.
+    """
+    places = _decimal_places(values)
+    if places is not None:
+        return _decimal_text(values, places)
+    distinct, index = np.unique(values.view(np.int64), return_inverse=True)
+    if distinct.size <= values.size // 4:
+        return _table(_reprs(distinct.view(np.float64)))[index]
+    return _table(_reprs(values))
+
+
+_DECIMAL_PLACES = 9  # decimal places tried by _decimal_places (µs times in s have 6)
+
+
+def _decimal_places(values):
+    """The fewest places d with every value exactly ``k / 10**d``, ``|k| < 1e15`` and repr
+    positional (``|value| >= 1e-4`` or zero); None if there is none. Tried on the first
+    values, then checked on all, bit for bit (``-0.0`` is ``-0 / 1``; NaN fails)."""
+    for d in range(_DECIMAL_PLACES + 1):
+        if _is_decimal(values[:16], d):
+            break
+    else:
+        return None
+    if not _is_decimal(values, d):
+        return None
+    if d > 4 and ((values != 0) & (np.abs(values) < 1e-4)).any():
+        return None  # 1e-05: repr switches to an exponent
+    return d
+
+
+def _is_decimal(values, d):
+    scale = 10.0**d
+    with np.errstate(invalid="ignore", over="ignore"):
+        k = np.rint(values * scale)
+        exact = (k / scale).view(np.int64) == values.view(np.int64)
+        return bool((np.abs(k) < 1e15).all() and exact.all())
+
+
+# The four characters of every number 0 … 9999, zero-padded ("0042").
+_FOUR_DIGITS = np.frombuffer("".join(f"{i:04d}" for i in range(10_000)).encode(), np.uint8)
+_FOUR_DIGITS = _FOUR_DIGITS.reshape(10_000, 4)
+
+
+def _decimal_text(values, places):
+    """The text of values that are all ``k / 10**places`` (:func:`_decimal_places`): sign,
+    integer digits, a point, the fraction without trailing zeros but at least one digit
+    ("0.5", "16393.0", "10000.01"), as repr writes them; NUL-padded rows."""
+    k = np.abs(np.rint(values * 10.0**places)).astype(np.int64)
+    groups = -(-max(len(str(int(k.max(initial=0)))), places + 1) // 4)  # of 4 digits
+    digits = np.empty((len(k), 4 * groups), np.uint8)
+    for g in range(groups):  # from the last group of four digits
+        group = (k // 10 ** (4 * g)) % 10_000
+        digits[:, 4 * (groups - 1 - g) : 4 * (groups - g)] = _FOUR_DIGITS[group]
+    whole, frac = digits[:, : digits.shape[1] - places], digits[:, digits.shape[1] - places :]
+    if places == 0:
+        frac = np.full((len(k), 1), ord("0"), np.uint8)  # "16393.0"
+    lead = np.logical_or.accumulate(whole != ord("0"), axis=1)
+    lead[:, -1] = True  # "0.5"
+    trail = np.logical_or.accumulate(frac[:, ::-1] != ord("0"), axis=1)[:, ::-1]
+    trail[:, 0] = True  # "3.0"
+    sign = np.where(np.signbit(values), ord("-"), 0).astype(np.uint8)[:, None]
+    point = np.full((len(k), 1), ord("."), np.uint8)
+    return np.concatenate([sign, whole * lead, point, frac * trail], axis=1)
+
+
+def _table(text: list) -> np.ndarray:
+    """A list of ASCII strings as the rows of a NUL-padded uint8 matrix."""
+    width = max(1, max(map(len, text), default=1))
+    chars = np.frombuffer(np.array(text, dtype=f"S{width}").tobytes(), np.uint8)
+    return chars.reshape(len(text), width)
 
 
 def _json_safe(value):

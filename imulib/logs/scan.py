@@ -14,6 +14,7 @@ import pandas as pd
 from ..errors import LogFormatError, quote
 from ..sensors import INT16_MAX, INT16_MIN
 from .formats import _TEMPLATES, _Bad, _parse_line, _tokens
+from .tokens import Tokens
 
 #: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
 CHUNK_BYTES = 1 << 21
@@ -77,6 +78,7 @@ class _Scan:
         self.strict, self.progress = strict, progress
         self.value_fields = [f for f in fields if f.kind not in ("label", "skip")]
         self.scales, self.keep_slots = scales, slots
+        self.tokens = Tokens.for_format(fmt, fields, delimiter)  # the NumPy path, if any
         self.bad = []
         self.slot = 0  # every non-blank, non-comment data line is one sample slot
 
@@ -113,9 +115,10 @@ class _Scan:
         return arrays[k], (arrays[k + 1] if self.keep_slots else None), arrays[:k]
 
     def _parse(self, chunk, first):
-        """Fast path if it can; else eighths of the chunk again, the line parser at the end
-        (a log with a few bad lines is still parsed mostly by the fast path)."""
-        if self._fast(chunk, first):
+        """A fast path if one takes the chunk (:class:`.tokens.Tokens`, then pandas); else
+        eighths of the chunk again, the line parser at the end (a log with a few bad lines is
+        still parsed mostly by the fast paths)."""
+        if self._tokenized(chunk, first) or self._fast(chunk, first):
             return
         if len(chunk) <= _SLOW_LINES:
             self._slow(chunk, first)
@@ -123,6 +126,21 @@ class _Scan:
         step = -(-len(chunk) // 8)
         for k in range(0, len(chunk), step):
             self._parse(chunk[k : k + step], first + k)
+
+    def _tokenized(self, chunk, first):
+        """Parse a chunk of plain data lines by :class:`.tokens.Tokens`; False if it refuses."""
+        if self.tokens is None:
+            return False
+        data = b"".join(chunk)
+        if self.comment and self.comment_bytes in data:
+            return False
+        values = self.tokens.parse(data, len(chunk))
+        if values is None:
+            return False
+        n = len(chunk)
+        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
+        self.slot += n
+        return True
 
     def _fast(self, chunk, first):
         """Parse a chunk of plain data lines with pandas' C reader; False if anything is odd.
