@@ -473,9 +473,8 @@ def decode_cases(repeat=3):
                 for _ in range(repeat)]  # fmt: skip
         run, ref = min(runs, key=lambda r: r["seconds"]), min(refs, key=lambda r: r["seconds"])
         assert run["status"] == 0, run
-        ours, theirs = pd.read_csv(out_csv).to_numpy(), pd.read_csv(ref_csv)
-        theirs = theirs.iloc[:, -ours.shape[1] + 1 :].to_numpy(np.float64)  # the last columns
-        ratio = ours[:, -1] / theirs[:, -1]  # SI / file units: one constant factor
+        ours, theirs = pd.read_csv(out_csv).iloc[:, -1], pd.read_csv(ref_csv).iloc[:, -1]
+        ratio = ours.to_numpy() / theirs.to_numpy()  # the last column, SI / file units: constant
         diff = float(np.max(np.abs(ratio / ratio[0] - 1)))
         out_csv.unlink()
         ref_csv.unlink()

@@ -180,6 +180,9 @@ EDGE_LINES = {
         "A: 1 2 3 M: 4 5 6\rA: 1 2 3 M: 4 5 6",
         "A: ١ 2 3 M: 4 5 6",
         "a: 1 2 3 M: 4 5 6",
+        "M: 1 2 3 A: 4 5 6",  # labels of the format, in the wrong places
+        "A: 1 2 3 A: 4 5 6",
+        "A: 1 2 3 MA: 4 5 6",
     ],
     "pololu-ahrs": [
         "!ANG:1.5,-2.25,3",

@@ -95,7 +95,7 @@ def write(outputs: Outputs, path: Path, write) -> None:
         raise CliError(f"{path}: could not be written ({e.strerror or e})") from None
 
 
-_CSV_ROWS = 1 << 16  # rows formatted at a time by write_table (about 10 MB of text)
+_CSV_ROWS = 1 << 14  # rows formatted at a time by write_table (about 2.5 MB of text)
 
 
 def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> None:

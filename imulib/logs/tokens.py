@@ -29,9 +29,9 @@ _BLANKS, _DIGITS, _NUMBER = b" \t", b"0123456789", b"0123456789+-."
 _POW10 = 10.0 ** np.arange(MAX_DIGITS + 1)
 
 
-# Byte classes: refused, blank or carriage return, line feed, ":", the delimiter, any other
-# byte a token of the format may hold.
-_REFUSED, _BLANK, _LF, _COLON, _DELIMITER, _TOKEN = range(6)
+# Byte classes: refused, the separators (blank or carriage return, line feed, the delimiter),
+# then the bytes of tokens (":", which ends its token in the Pololu formats, and the others).
+_REFUSED, _BLANK, _LF, _DELIMITER, _COLON, _TOKEN = range(6)
 
 
 class Tokens:
@@ -68,6 +68,12 @@ class Tokens:
         if self.delimiter is not None:
             self.classes[self.delimiter] = _DELIMITER
         self.translation = self.classes.tobytes()  # bytes.translate: the classes at C speed
+        # The label fields: their columns, lengths, and bytes (NUL past a label's end).
+        self.labels = [j for j, f in enumerate(fields) if f.kind == "label"]
+        names = [fields[j].name.encode("ascii") for j in self.labels]
+        self.label_lengths = np.array([len(n) for n in names])
+        width = max(self.label_lengths, default=0)
+        self.label_bytes = np.array([list(n.ljust(width, b"\0")) for n in names], np.uint8)
         # Gaps between fields after a label ending in ":" need no separator ("A:123").
         self.glued = [colon and f.kind == "label" and f.name.endswith(":") for f in fields]
 
@@ -80,10 +86,8 @@ class Tokens:
             return None
         starts, ends = tokens
         kinds = [f.kind for f in self.fields]
-        for j, f in enumerate(self.fields):
-            if f.kind == "label" and not _is_label(b, starts[:, j], ends[:, j],
-                                                   f.name.encode("ascii")):  # fmt: skip
-                return None
+        if self.labels and not self._labelled(b, starts, ends):
+            return None
         numbers = {}
         for kind, parse in (("int16", _integers), ("number", _decimals)):
             columns = [j for j, k in enumerate(kinds) if k == kind
@@ -102,10 +106,10 @@ class Tokens:
         n_fields = len(self.fields)
         if (cls == _REFUSED).any():
             return None
-        token = cls >= _COLON  # a ":" is the last byte of its token
+        token = cls >= _COLON
         start, end = token.copy(), token.copy()
-        start[1:] &= (cls[:-1] <= _LF) | (cls[:-1] == _COLON) | (cls[:-1] == _DELIMITER)
-        end[:-1] &= (cls[1:] <= _LF) | (cls[1:] == _DELIMITER) | (cls[:-1] == _COLON)
+        start[1:] &= cls[:-1] <= _COLON  # after a separator or a ":"
+        end[:-1] &= (cls[1:] <= _DELIMITER) | (cls[:-1] == _COLON)  # before one, or a ":"
         starts, ends = np.flatnonzero(start), np.flatnonzero(end) + 1
         newlines = np.flatnonzero(cls == _LF)
         if starts.size != lines * n_fields or ends.size != starts.size or newlines.size != lines:
@@ -120,6 +124,18 @@ class Tokens:
         if self.delimiter is not None and not self._delimited(b, starts, ends, lines):
             return None
         return starts, ends
+
+    def _labelled(self, b, starts, ends):
+        """Every label field holds its label, all of them compared one byte position at a
+        time."""
+        starts, ends = starts[:, self.labels], ends[:, self.labels]
+        if not (ends - starts == self.label_lengths).all():
+            return False
+        for i in range(self.label_bytes.shape[1]):
+            inside = self.label_lengths > i
+            if not (b[starts[:, inside] + i] == self.label_bytes[inside, i]).all():
+                return False
+        return True
 
     def _delimited(self, b, starts, ends, lines):
         """One delimiter in every gap between fields that needs one, none anywhere else."""
@@ -136,12 +152,6 @@ class Tokens:
 
 def _plain_delimiter(delimiter):
     return len(delimiter) == 1 and delimiter.isascii() and delimiter not in " \t\r\n:+-.0123456789"
-
-
-def _is_label(b, starts, ends, label):
-    if (ends - starts != len(label)).any():
-        return False
-    return all((b[starts + i] == c).all() for i, c in enumerate(label))
 
 
 def _signs(b, starts, ends):
