@@ -467,10 +467,11 @@ def decode_cases(repeat=3):
         options = (["--columns", ",".join(extra["columns"])] if fmt == "columns"
                    else ["--rate", str(extra["rate_hz"])])  # fmt: skip
         out_csv, ref_csv = HERE / f"{fmt}-2M.csv", HERE / f"{fmt}-2M-reference.csv"
-        runs = [_child("--cli-child", "decode", str(log), "--format", fmt, *options, "-q", "-o",
-                       str(out_csv), "--force") for _ in range(repeat)]  # fmt: skip
-        refs = [_child("--pandas-child", os.pathsep.join([str(ref_csv), fmt, str(log)]))
-                for _ in range(repeat)]  # fmt: skip
+        runs, refs = [], []
+        for _ in range(repeat):  # side by side, so that both see the same load
+            runs.append(_child("--cli-child", "decode", str(log), "--format", fmt, *options,
+                               "-q", "-o", str(out_csv), "--force"))  # fmt: skip
+            refs.append(_child("--pandas-child", os.pathsep.join([str(ref_csv), fmt, str(log)])))
         run, ref = min(runs, key=lambda r: r["seconds"]), min(refs, key=lambda r: r["seconds"])
         assert run["status"] == 0, run
         ours, theirs = pd.read_csv(out_csv).iloc[:, -1], pd.read_csv(ref_csv).iloc[:, -1]

@@ -15,12 +15,13 @@ slot, so nothing after it shifts. Timing irregularities that are not errors (gap
 describes the record in ``df.attrs["sampling"]``, and ``df.attrs["rate_hz"]`` is its nominal rate.
 
 The file is read in chunks of :data:`CHUNK_BYTES`: a chunk of plain data lines is parsed by
-pandas' C reader, anything else line by line, with the same rules either way (ASCII digits,
-integers in count fields, a comment only on a line of its own), so memory is the output arrays
-plus a constant.
+NumPy over its bytes (:mod:`.tokens`) or by pandas' C reader, anything else line by line, with
+the same rules every way (ASCII digits, integers in count fields, a comment only on a line of
+its own), so memory is the output arrays plus a constant.
 
 The pipeline from text to samples has one private module per stage: :mod:`.formats` (what a
-line of each format holds, and one line's parse), :mod:`.scan` (the chunked reader) and
+line of each format holds, and one line's parse), :mod:`.scan` (the chunked reader),
+:mod:`.tokens` (its NumPy path for plain chunks) and
 :mod:`.timestamps` (wraps, out-of-sequence samples, time breaks); this module is the entry
 point that puts them together.
 """

@@ -1,5 +1,6 @@
 """Reading a log one chunk of lines at a time into preallocated output columns: plain chunks by
-pandas' C reader, anything else line by line, with the same rules either way.
+the token path (:mod:`.tokens`) or pandas' C reader, anything else line by line, with the same
+rules every way.
 """
 
 from __future__ import annotations
@@ -16,8 +17,10 @@ from ..sensors import INT16_MAX, INT16_MIN
 from .formats import _TEMPLATES, _Bad, _parse_line, _tokens
 from .tokens import Tokens
 
-#: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
-CHUNK_BYTES = 1 << 21
+#: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size, and
+#: the token path's arrays of a chunk stay in the CPU's cache (2 MB chunks read 500,000
+#: pololu-legacy lines in 1.2 s, 256 kB chunks in 0.7 s).
+CHUNK_BYTES = 1 << 18
 
 # A chunk that the fast path refuses is split until it has this many lines, then parsed by line.
 _SLOW_LINES = 1000
@@ -55,12 +58,15 @@ class _Store:
 
 def _count_lines(fh):
     """Upper bound of the number of lines of a seekable file (a pass of 1 MB reads)."""
-    newlines = returns = 0
+    newlines = 0
     while block := fh.read(1 << 20):
         newlines += block.count(b"\n")
-        returns += block.count(b"\r")
     fh.seek(0)
-    return (newlines or returns) + 1
+    if newlines == 0:  # lone-CR line ends, perhaps (imulib.inputs.line_chunks)
+        while block := fh.read(1 << 20):
+            newlines += block.count(b"\r")
+        fh.seek(0)
+    return newlines + 1
 
 
 class _Scan:
