@@ -188,6 +188,7 @@ EDGE_LINES = {
         "!ANG:1.5,-2.25,3",
         "!ANG: 1.5 , -2.25 ,3 ",
         "!ANG:.5,-0.0,5.",
+        "!ANG:-0,0,-5",  # whole numbers: -0 is -0.0, as float("-0")
         "!ANG:123456789012345,0.00000000000001,-99999.9999999999",  # 15 digits
         "!ANG:1234567890123456,0,0",  # 16 digits: pandas or the line parser
         "!ANG:1e3,0,0",
@@ -251,6 +252,21 @@ def _outcome(reader, log, fmt, strict, kwargs):
         return reader(log, fmt, strict=strict, **kwargs)
     except LogFormatError as e:
         return (e.line, e.field, e.reason)
+
+
+def test_whole_numbers_in_float_columns_are_read_as_float_does(tmp_path, monkeypatch):
+    # A millis() column and whole values in m/s² take the token path's integer loop; "-0" is
+    # -0.0 (float("-0")), "+7" is 7.0, 15 digits are exact.
+    values = ["-0", "0", "+7", "-12", "999999999999999", "-999999999999999"] * 20
+    lines = "".join(f"{1000 + 10 * k} {v} {v}\n" for k, v in enumerate(values))
+    log = tmp_path / "w.log"
+    log.write_text(lines)
+    args = ("columns",)
+    kwargs = {"columns": ["t_ms", "ax_mps2", "v"]}
+    ours = read_log(log, *args, **kwargs)
+    assert_same_read(ours, line_parser_read(monkeypatch, log, *args, **kwargs))
+    want = np.array([float(v) for v in values])
+    assert ours["v"].to_numpy().view(np.int64).tolist() == want.view(np.int64).tolist()
 
 
 def test_token_path_rounds_decimals_as_float_does(tmp_path):

@@ -182,11 +182,11 @@ def _decimal_places(values):
     """The fewest places d with every value exactly ``k / 10**d``, ``|k| < 1e15`` and repr
     positional (``|value| >= 1e-4`` or zero); None if there is none. Tried on the first
     values, then checked on all, bit for bit (``-0.0`` is ``-0 / 1``; NaN fails)."""
-    for d in range(_DECIMAL_PLACES + 1):
-        if _is_decimal(values[:16], d):
-            break
-    else:
+    head = values[:16, None]  # every number of places at once on these
+    passes = np.flatnonzero(_exact_decimals(head, 10.0 ** np.arange(_DECIMAL_PLACES + 1)))
+    if passes.size == 0:
         return None
+    d = int(passes[0])
     if not _is_decimal(values, d):
         return None
     if d > 4 and ((values != 0) & (np.abs(values) < 1e-4)).any():
@@ -195,11 +195,15 @@ def _decimal_places(values):
 
 
 def _is_decimal(values, d):
-    scale = 10.0**d
+    return bool(_exact_decimals(values, 10.0**d))
+
+
+def _exact_decimals(values, scale):
+    """Whether all values are ``k / scale`` bit for bit with ``|k| < 1e15`` (along axis 0)."""
     with np.errstate(invalid="ignore", over="ignore"):
         k = np.rint(values * scale)
         exact = (k / scale).view(np.int64) == values.view(np.int64)
-        return bool((np.abs(k) < 1e15).all() and exact.all())
+        return ((np.abs(k) < 1e15) & exact).all(axis=0)
 
 
 # The four characters of every number 0 … 9999, zero-padded ("0042").

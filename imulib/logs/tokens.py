@@ -161,10 +161,10 @@ def _signs(b, starts, ends):
     return negative, ends - starts - (negative | (first == ord("+")))
 
 
-def _integers(b, starts, ends, width=6):
-    """``[+-]?[0-9]+`` tokens of at most 6 bytes in the int16 range of a sensor register, as
-    int64; None for anything else. The digits
-    are read from the end of the tokens, one position of all of them at a time."""
+def _integers(b, starts, ends, width=6, bounds=(INT16_MIN, INT16_MAX)):
+    """``[+-]?[0-9]+`` tokens of at most ``width`` digits within ``bounds`` (default: the
+    int16 range of a sensor register), as int64; None for anything else. The digits are read
+    from the end of the tokens, one position of all of them at a time."""
     negative, length = _signs(b, starts, ends)
     if (length < 1).any() or (length > width).any():
         return None
@@ -176,7 +176,7 @@ def _integers(b, starts, ends, width=6):
             return None
         value += (digit * inside).astype(np.int64) * 10**j
     value = np.where(negative, -value, value)
-    if value.min() < INT16_MIN or value.max() > INT16_MAX:
+    if bounds is not None and (value.min() < bounds[0] or value.max() > bounds[1]):
         return None
     return value
 
@@ -184,7 +184,11 @@ def _integers(b, starts, ends, width=6):
 def _decimals(b, starts, ends):
     """``[+-]?`` digits with at most one point, 1 to 15 digits, as float64, each correctly
     rounded; None for anything else (exponents among them). Read from the end of the tokens,
-    one position of all of them at a time."""
+    one position of all of them at a time; whole numbers (a millis() column) by the shorter
+    loop of :func:`_integers` ("-0" is -0.0, as ``float()`` reads it)."""
+    whole = _integers(b, starts, ends, width=MAX_DIGITS, bounds=None)
+    if whole is not None:
+        return np.where((whole == 0) & (b[starts] == ord("-")), -0.0, whole.astype(np.float64))
     negative, length = _signs(b, starts, ends)
     if (length < 1).any() or (length > MAX_DIGITS + 1).any():
         return None
