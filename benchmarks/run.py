@@ -376,10 +376,15 @@ def pololu_cases():
         return json.loads(proc.stdout)
 
     log = ["--format", "pololu", "--rate", "100", "-q"]
-    decode = child("--cli-child", "decode", str(POLOLU_FILE), *log, "-o", str(out_csv), "--force")
+    decodes, references = [], []
+    for _ in range(3):  # best of 3, side by side, so that both see the same load
+        decodes.append(child("--cli-child", "decode", str(POLOLU_FILE), *log, "-o", str(out_csv),
+                             "--force"))  # fmt: skip
+        references.append(child("--pandas-child", str(ref_csv)))
+    decode = min(decodes, key=lambda r: r["seconds"])
+    reference = min(references, key=lambda r: r["seconds"])
     allan_run = child("--cli-child", "allan", str(POLOLU_FILE), *log, "--column", "az_mps2",
                       "--json")  # fmt: skip
-    reference = child("--pandas-child", str(ref_csv))
     # The decoded z axis is the counts times the LSB, exactly as the reference's counts say.
     import pandas as pd
 
