@@ -187,15 +187,11 @@ def _decimal_places(values):
     if passes.size == 0:
         return None
     d = int(passes[0])
-    if not _is_decimal(values, d):
+    if not _exact_decimals(values, 10.0**d):
         return None
     if d > 4 and ((values != 0) & (np.abs(values) < 1e-4)).any():
         return None  # 1e-05: repr switches to an exponent
     return d
-
-
-def _is_decimal(values, d):
-    return bool(_exact_decimals(values, 10.0**d))
 
 
 def _exact_decimals(values, scale):

@@ -143,9 +143,7 @@ class _Scan:
         values = self.tokens.parse(data, len(chunk))
         if values is None:
             return False
-        n = len(chunk)
-        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
-        self.slot += n
+        self._append_lines(values, first, len(chunk))
         return True
 
     def _fast(self, chunk, first):
@@ -199,9 +197,7 @@ class _Scan:
                     if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
                         return False
                 values.append(v)
-        n = len(chunk)
-        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
-        self.slot += n
+        self._append_lines(values, first, len(chunk))
         return True
 
     def _slow(self, chunk, first):
@@ -284,6 +280,11 @@ class _Scan:
             return
         arr = np.array(rows, dtype=np.float64)
         self._append(list(arr.T), np.array(lines), np.array(slots))
+
+    def _append_lines(self, values, first, n):
+        """Append the values of n consecutive data lines from line ``first`` (a fast path's)."""
+        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
+        self.slot += n
 
     def _append(self, values, lines, slots):
         """Write one block of rows into the output columns, converted to SI."""
