@@ -84,7 +84,9 @@ def _frame_of_every_kind(n):
         "t_ms": (10_000_000 + 10 * np.arange(n)) / 1e3,  # millis() / 1e3
         "t_us": (4_000_000_000 + 2500 * np.arange(n)) / 1e6,  # micros() / 1e6, 1e-4 … 4e3
         "counts": rng.integers(INT16_MIN, INT16_MAX + 1, n) * lsb,
-        "near_g": np.rint(16393 + rng.normal(0, 17, n)) * lsb,
+        "near_g": np.rint(16393 + rng.normal(0, 17, n)) * lsb,  # no count near 0
+        "negative_zero": np.where(np.arange(n) == n - 7, -0.0, rng.integers(-9, 9, n) * lsb),
+        "growing": np.arange(n) * lsb,  # a range that grows block after block
         "normal": rng.normal(size=n),  # all distinct: one repr each
         "zeros": np.where(rng.random(n) < 0.5, -0.0, 0.0),
         "gaps": np.where(rng.random(n) < 0.1, np.nan, rng.integers(0, 5, n) * 0.1),

@@ -118,10 +118,14 @@ def write_table(frame: pd.DataFrame, path: Path) -> None:
     value, the previous writer) is the reference the tests compare it with byte for byte.
     """
     columns = [frame[c].to_numpy() for c in frame.columns]
+    counts = [_Counts() for _ in columns]
     with open(path, "wb") as fh:
         fh.write((",".join(map(str, frame.columns)) + "\n").encode("utf-8"))
         for start in range(0, len(frame), _CSV_ROWS):
-            blocks = [_column_text(col[start : start + _CSV_ROWS]) for col in columns]
+            blocks = [
+                _column_text(col[start : start + _CSV_ROWS], c)
+                for col, c in zip(columns, counts, strict=True)
+            ]
             fh.write(_joined(blocks))
 
 
@@ -156,19 +160,23 @@ def _joined(blocks) -> bytes:
     return chars[chars != 0].tobytes()
 
 
-def _column_text(values: np.ndarray) -> np.ndarray:
+def _column_text(values: np.ndarray, counts: _Counts) -> np.ndarray:
     """``repr`` of each value ("" for NaN) as the rows of a NUL-padded uint8 matrix.
 
     A decimal with at most 15 significant digits, parsed or computed as ``k / 10**d``, is the
     double nearest to it, and no shorter decimal rounds to that double (15 digits survive the
     round trip), so its repr is that decimal, written from the integer ``k``
-    (:func:`_decimal_text`): times, parsed decimals. Other values (counts times a
-    sensitivity) take few distinct values in a block of rows: each distinct bit pattern is
-    formatted once (so -0.0 and 0.0 stay apart). Anything else: one repr per value.
+    (:func:`_decimal_text`): times, parsed decimals. Counts times a sensitivity are looked up
+    in the column's table of ``repr(k * sensitivity)`` (:class:`_Counts`). Other values that
+    take few distinct values in a block of rows: each distinct bit pattern is formatted once
+    (so -0.0 and 0.0 stay apart). Anything else: one repr per value.
     """
     places = _decimal_places(values)
     if places is not None:
         return _decimal_text(values, places)
+    text = counts.text(values)
+    if text is not None:
+        return text
     distinct, index = np.unique(values.view(np.int64), return_inverse=True)
     if distinct.size <= values.size // 4:
         return _table(_reprs(distinct.view(np.float64)))[index]
@@ -200,6 +208,56 @@ def _exact_decimals(values, scale):
         k = np.rint(values * scale)
         exact = (k / scale).view(np.int64) == values.view(np.int64)
         return ((np.abs(k) < 1e15) & exact).all(axis=0)
+
+
+class _Counts:
+    """The text of a column of whole multiples ``k * s`` of one sensitivity ``s`` (|k| within
+    twice the int16 range), from a table of ``repr(k * s)`` kept across blocks of rows.
+
+    ``s`` is found from the block (its smallest step, refined to ``v / k`` of a few values)
+    and kept only if every value is ``k * s`` bit for bit, so the table's text is each
+    value's own repr; a block for which none holds returns None (the caller's other ways).
+    """
+
+    LIMIT = 1 << 16
+
+    def __init__(self):
+        self.scale, self.low, self.chars = None, 0, np.zeros((0, 1), np.uint8)
+
+    def text(self, values):
+        for scale in self._candidates(values):
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                k = np.rint(values / scale)
+                exact = (np.abs(k) <= self.LIMIT) & (
+                    (k * scale).view(np.int64) == values.view(np.int64)
+                )
+            if exact.all() and not (np.signbit(values) & (values == 0)).any():  # -0.0
+                k = k.astype(np.int64)
+                self._cover(scale, int(k.min()), int(k.max()))
+                return self.chars[k - self.low]
+        return None
+
+    def _candidates(self, values):
+        if self.scale is not None:
+            yield self.scale
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            steps = np.abs(np.diff(values[:1024]))
+            steps = steps[(steps > 0) & np.isfinite(steps)]
+            if steps.size == 0:
+                return
+            step = steps.min()
+            k = np.rint(values[:64] / step)
+            guesses = values[:64][k != 0] / k[k != 0]
+        yield from dict.fromkeys([step, *guesses[:8].tolist()])  # each once, in order
+
+    def _cover(self, scale, low, high):
+        """The table over at least ``low … high`` for this scale."""
+        if scale == self.scale and self.low <= low and high < self.low + len(self.chars):
+            return
+        if scale == self.scale:  # grow the range
+            low, high = min(low, self.low), max(high, self.low + len(self.chars) - 1)
+        self.scale, self.low = scale, low
+        self.chars = _table(_reprs(np.arange(low, high + 1) * scale))
 
 
 # The four characters of every number 0 … 9999, zero-padded ("0042").
