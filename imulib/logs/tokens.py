@@ -74,6 +74,8 @@ class Tokens:
         self.label_lengths = np.array([len(n) for n in names])
         width = max(self.label_lengths, default=0)
         self.label_bytes = np.array([list(n.ljust(width, b"\0")) for n in names], np.uint8)
+        self.counts = [j for j, f in enumerate(fields) if f.kind == "int16"]
+        self.decimals = [j for j, f in enumerate(fields) if f.kind in ("float", "time")]
         # Gaps between fields after a label ending in ":" need no separator ("A:123").
         self.glued = [colon and f.kind == "label" and f.name.endswith(":") for f in fields]
 
@@ -85,13 +87,10 @@ class Tokens:
         if tokens is None:
             return None
         starts, ends = tokens
-        kinds = [f.kind for f in self.fields]
         if self.labels and not self._labelled(b, starts, ends):
             return None
-        numbers = {}
-        for kind, parse in (("int16", _integers), ("number", _decimals)):
-            columns = [j for j, k in enumerate(kinds) if k == kind
-                       or (kind == "number" and k not in ("label", "skip", "int16"))]  # fmt: skip
+        numbers = {}  # field index: values; all the fields of one kind parsed together
+        for columns, parse in ((self.counts, _integers), (self.decimals, _decimals)):
             if columns:
                 v = parse(b, starts[:, columns].ravel(), ends[:, columns].ravel())
                 if v is None:
