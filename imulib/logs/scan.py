@@ -1,5 +1,6 @@
 """Reading a log one chunk of lines at a time into preallocated output columns: plain chunks by
-pandas' C reader, anything else line by line, with the same rules either way.
+the token path (:mod:`.tokens`) or pandas' C reader, anything else line by line, with the same
+rules every way.
 """
 
 from __future__ import annotations
@@ -14,9 +15,12 @@ import pandas as pd
 from ..errors import LogFormatError, quote
 from ..sensors import INT16_MAX, INT16_MIN
 from .formats import _TEMPLATES, _Bad, _parse_line, _tokens
+from .tokens import Tokens
 
-#: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size.
-CHUNK_BYTES = 1 << 21
+#: Bytes read per chunk: memory stays bounded by the output arrays, whatever the file size, and
+#: the token path's arrays of a chunk stay in the CPU's cache (2 MB chunks read 500,000
+#: pololu-legacy lines in 1.2 s, 256 kB chunks in 0.7 s).
+CHUNK_BYTES = 1 << 18
 
 # A chunk that the fast path refuses is split until it has this many lines, then parsed by line.
 _SLOW_LINES = 1000
@@ -54,12 +58,15 @@ class _Store:
 
 def _count_lines(fh):
     """Upper bound of the number of lines of a seekable file (a pass of 1 MB reads)."""
-    newlines = returns = 0
+    newlines = 0
     while block := fh.read(1 << 20):
         newlines += block.count(b"\n")
-        returns += block.count(b"\r")
     fh.seek(0)
-    return (newlines or returns) + 1
+    if newlines == 0:  # lone-CR line ends, perhaps (imulib.inputs.line_chunks)
+        while block := fh.read(1 << 20):
+            newlines += block.count(b"\r")
+        fh.seek(0)
+    return newlines + 1
 
 
 class _Scan:
@@ -77,6 +84,7 @@ class _Scan:
         self.strict, self.progress = strict, progress
         self.value_fields = [f for f in fields if f.kind not in ("label", "skip")]
         self.scales, self.keep_slots = scales, slots
+        self.tokens = Tokens.for_format(fmt, fields, delimiter)  # the NumPy path, if any
         self.bad = []
         self.slot = 0  # every non-blank, non-comment data line is one sample slot
 
@@ -113,9 +121,10 @@ class _Scan:
         return arrays[k], (arrays[k + 1] if self.keep_slots else None), arrays[:k]
 
     def _parse(self, chunk, first):
-        """Fast path if it can; else eighths of the chunk again, the line parser at the end
-        (a log with a few bad lines is still parsed mostly by the fast path)."""
-        if self._fast(chunk, first):
+        """A fast path if one takes the chunk (:class:`.tokens.Tokens`, then pandas); else
+        eighths of the chunk again, the line parser at the end (a log with a few bad lines is
+        still parsed mostly by the fast paths)."""
+        if self._tokenized(chunk, first) or self._fast(chunk, first):
             return
         if len(chunk) <= _SLOW_LINES:
             self._slow(chunk, first)
@@ -123,6 +132,19 @@ class _Scan:
         step = -(-len(chunk) // 8)
         for k in range(0, len(chunk), step):
             self._parse(chunk[k : k + step], first + k)
+
+    def _tokenized(self, chunk, first):
+        """Parse a chunk of plain data lines by :class:`.tokens.Tokens`; False if it refuses."""
+        if self.tokens is None:
+            return False
+        data = b"".join(chunk)
+        if self.comment and self.comment_bytes in data:
+            return False
+        values = self.tokens.parse(data, len(chunk))
+        if values is None:
+            return False
+        self._append_lines(values, first, len(chunk))
+        return True
 
     def _fast(self, chunk, first):
         """Parse a chunk of plain data lines with pandas' C reader; False if anything is odd.
@@ -175,9 +197,7 @@ class _Scan:
                     if not np.isfinite(v * f.to_si if f.to_si != 1.0 else v).all():
                         return False
                 values.append(v)
-        n = len(chunk)
-        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
-        self.slot += n
+        self._append_lines(values, first, len(chunk))
         return True
 
     def _slow(self, chunk, first):
@@ -260,6 +280,11 @@ class _Scan:
             return
         arr = np.array(rows, dtype=np.float64)
         self._append(list(arr.T), np.array(lines), np.array(slots))
+
+    def _append_lines(self, values, first, n):
+        """Append the values of n consecutive data lines from line ``first`` (a fast path's)."""
+        self._append(values, np.arange(first, first + n), np.arange(self.slot, self.slot + n))
+        self.slot += n
 
     def _append(self, values, lines, slots):
         """Write one block of rows into the output columns, converted to SI."""
