@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import errno
 import os
+import secrets
 import signal
-import tempfile
 import threading
 from contextlib import contextmanager
 from pathlib import Path
@@ -80,7 +80,7 @@ def exit_on_signals():
 
 
 def _plain_mode() -> int:
-    """The permissions ``open(path, "w")`` would give (``mkstemp`` makes 0600 files)."""
+    """The permissions ``open(path, "w")`` would give (the temporary file is made 0600)."""
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
@@ -149,13 +149,28 @@ class Outputs:
         self._pending: list[tuple[Path, Path]] = []  # (temporary, target)
 
     def path(self, target) -> Path:
-        """A new temporary file next to ``target`` (same directory: the move is a rename)."""
+        """A new temporary file next to ``target`` (same directory: the move is a rename).
+
+        The name is registered before the file is made, so that a signal arriving at any
+        moment (its handler raises :class:`Interrupted`) finds it in the list that
+        :meth:`discard` deletes: with ``tempfile.mkstemp`` a signal between the file's
+        creation and its registration left a ``.tmp`` behind.
+        """
         target = Path(target)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        self._pending.append((Path(tmp), target))
-        os.close(fd)
+        while True:
+            tmp = target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp"
+            self._pending.append((tmp, target))
+            try:
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+                break
+            except FileExistsError:  # another file of that name: not ours, try another
+                self._pending.remove((tmp, target))
+            except BaseException:  # not made (no space, no permission) or interrupted
+                if not tmp.exists():
+                    self._pending.remove((tmp, target))
+                raise
         os.chmod(tmp, _plain_mode())
-        return Path(tmp)
+        return tmp
 
     def commit(self) -> None:
         """Move every temporary file to its target; on any failure, undo and re-raise."""
