@@ -161,16 +161,22 @@ def _textbook_wiener(t, a, leak, tau, q, r_a, still, r_v, r_acc, gate):
     return xs, Ps, zupt
 
 
-def test_wiener_position_equals_the_textbook_loop_with_zupts_and_a_gate():
+def _glide():
+    """Irregular steps; there and back between 2 and 3 s (at rest again at 4-5 s: ZUPTs pass),
+    then a glide at constant speed from 6 s that the detector calls still at 7-7.5 s (the gate
+    refuses it). Returns t, a, leak σ, still."""
     rng = np.random.default_rng(6)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.03, 600))])
-    # there and back between 2 and 3 s (at rest again at 4-5 s: ZUPTs pass), then a glide at
-    # constant speed from 6 s that the detector calls still at 7-7.5 s (the gate refuses it)
     push = np.where((t > 2.0) & (t < 2.5), 1.0, 0.0) - np.where((t > 2.5) & (t < 3.0), 1.0, 0.0)
     push += np.where((t > 5.5) & (t < 6.0), 1.0, 0.0)
     a = 0.05 * rng.normal(size=(t.size, 3)) + push[:, None] * [0.4, -0.2, 0.1]
     leak = 0.02 + 0.01 * np.abs(np.sin(t))[:, None] * [1.0, 2.0, 0.5]
     still = (t < 1.0) | ((t > 4.0) & (t < 5.0)) | ((t > 7.0) & (t < 7.5))
+    return t, a, leak, still
+
+
+def test_wiener_position_equals_the_textbook_loop_with_zupts_and_a_gate():
+    t, a, leak, still = _glide()
     pos = navigation.wiener_position(
         t,
         a,
@@ -219,13 +225,7 @@ def test_the_compiled_wiener_position_is_the_reference_loop(gate, keep_prior):
     import imulib
     from imulib import attitude, columns, datasets, tracking, zupt
 
-    rng = np.random.default_rng(6)
-    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.005, 0.03, 600))])
-    push = np.where((t > 2.0) & (t < 2.5), 1.0, 0.0) - np.where((t > 2.5) & (t < 3.0), 1.0, 0.0)
-    push += np.where((t > 5.5) & (t < 6.0), 1.0, 0.0)
-    a = 0.05 * rng.normal(size=(t.size, 3)) + push[:, None] * [0.4, -0.2, 0.1]
-    leak = 0.02 + 0.01 * np.abs(np.sin(t))[:, None] * [1.0, 2.0, 0.5]
-    still = (t < 1.0) | ((t > 4.0) & (t < 5.0)) | ((t > 7.0) & (t < 7.5))
+    t, a, leak, still = _glide()
     df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
     t_r = df["t_s"].to_numpy()
     w, f = df[list(columns.GYRO)].to_numpy(), df[list(columns.ACCEL)].to_numpy()

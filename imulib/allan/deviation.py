@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import functools
 import os
-import threading
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.special
 
+from imulib.threads import share
 from imulib.units import check_rate_hz
 
 from ._checks import averaging_factors, check_ci, check_samples, check_unit, dot
@@ -336,32 +335,15 @@ def _one_tau(p: np.ndarray, N: int, m: int) -> tuple[float, int | None]:
 
 
 def _taus(p: np.ndarray, N: int, ms: list[int]) -> list[tuple[float, int | None]]:
-    """:func:`_one_tau` of every m; on a long record two threads share them.
+    """:func:`_one_tau` of every m; on a long record two threads share them (:func:`share`).
 
     The calling thread and one worker each take the next τ not yet taken (shortest first, the
     costliest noise identifications), so that neither waits on the other while work is left,
     on a loaded machine too. The τ are independent: each τ's numbers are the same whichever
     thread computes them.
     """
-    if N < _THREADED_MIN or len(ms) < 2 or (os.cpu_count() or 1) < 2:
-        return [_one_tau(p, N, m) for m in ms]
-    done: list = [None] * len(ms)
-    pending = iter(range(len(ms)))
-    lock = threading.Lock()
-
-    def drain() -> None:
-        while True:
-            with lock:
-                j = next(pending, None)
-            if j is None:
-                return
-            done[j] = _one_tau(p, N, ms[j])
-
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        other = pool.submit(drain)
-        drain()
-        other.result()
-    return done
+    threads = 2 if N >= _THREADED_MIN and (os.cpu_count() or 1) >= 2 else 1
+    return share(lambda m: _one_tau(p, N, m), ms, threads)
 
 
 def adev(

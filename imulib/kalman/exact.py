@@ -27,7 +27,6 @@ through ``run(..., method="steady-state")`` against ``method="recursive"``.
 from __future__ import annotations
 
 import functools
-import threading
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -35,6 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from imulib.models import StateSpaceModel
+from imulib.threads import share
 
 
 def _topological_components(A: np.ndarray) -> list[np.ndarray]:
@@ -544,29 +544,7 @@ def _compiled_tail(groups, A, K, HF, L_inv, zT, xT, nuT, nis_values, h) -> None:
             _as_tuples(HF[np.ix_(measured, states)]),
         )
         jobs += [(*small, zT, xT, nuT, h, b) for b in range(xT.shape[0])]
-    pending = iter(jobs)
-    lock = threading.Lock()
-
-    def drain() -> None:
-        # Each thread takes the next job not yet taken: none waits while work is left.
-        while True:
-            with lock:
-                job = next(pending, None)
-            if job is None:
-                return
-            group_steps(*job)
-
-    workers = min(THREADS, len(jobs)) - 1
-    if workers > 0:
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(workers) as pool:
-            others = [pool.submit(drain) for _ in range(workers)]
-            drain()
-            for other in others:
-                other.result()
-    else:
-        drain()
+    share(lambda job: group_steps(*job), jobs, THREADS)
     whiten = _as_tuples(L_inv)
     for b in range(xT.shape[0]):
         nis_steps(whiten, nuT, nis_values, h, b)
