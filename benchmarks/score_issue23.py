@@ -6,17 +6,18 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
 * the gyro calibration (scale, mounting, bias) and latency come from the *other* paths of the
   same board (:func:`imulib.reference_calibration.gyro_against_reference`), as the per-board
   calibration that ships with a board would;
-* the causal EKF runs on a grid of (σ_g, σ_a); each file's setting is chosen on the files of the
-  *other* boards (:func:`imulib.scoring.leave_one_group_out`) by mean tilt RMS at each run's own
-  best clock shift (:func:`imulib.scoring.best_shift`, tool truth, no per-record fit);
+* the causal EKF runs on a grid of (σ_g, σ_a, accelerometer gate); each file's setting is
+  chosen on the files of the *other* boards (:func:`imulib.scoring.leave_one_group_out`) by
+  mean tilt RMS at each run's own best clock shift (:func:`imulib.scoring.best_shift`, tool
+  truth, no per-record fit);
 * ahrs Madgwick, Mahony (per-sample dt), the ahrs EKF and x-io Fusion run on the same calibrated
   inputs, each scored at its own best shift;
 * with the chosen setting, ``tracking.track`` (causal and ``smooth=True``) gives each
   (file, axis) position NEES (time-averaged and at the end) at the calibration's latency, and the
   tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`.
 
-Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (about 10 min
-on 2 cores); the committed JSON is the run the closing note of issue 23 quotes. Then
+Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (minutes on 2
+cores, the EKF compiled); the committed JSON is the run the closing note of issue 23 quotes. Then
 ``… --vertical benchmarks/score_issue23.json benchmarks/score_issue23_vertical.json``: the
 vertical error model's σ by the same folds (:func:`vertical`).
 """
@@ -34,9 +35,18 @@ from imulib.chapters.real_motion import run_library  # chapter 6's library runs
 from imulib.reference_calibration import gyro_against_reference
 from imulib.track_inputs import TrackCalibration
 
-GRID = [(g, a) for g in (0.005, 0.02) for a in (0.6, 1.25, 2.5)]
+#: (σ_g rad/s/√Hz, σ_a m/s², accelerometer gate °): the last stop's six settings, widened now
+#: that the compiled EKF makes a setting cheap (σ_a of 2.5 was chosen at the edge of the grid)
+GRID = [(g, a, gate) for g in (0.002, 0.005, 0.02) for a in (0.6, 1.25, 2.5, 5.0)
+        for gate in (0.0, 10.0)]  # fmt: skip
 EKF_FIXED = {"accel_bias0_std": 0.5, "bias0_std": 0.003, "bias_walk": 1e-5,
              "gyro_scale_std": 0.02}  # fmt: skip
+
+
+def _settings(gyro_noise, accel_noise, accel_gate_deg):
+    """The EKF's options for one setting of :data:`GRID`."""
+    return EKF_FIXED | {"gyro_noise": gyro_noise, "accel_noise": accel_noise,
+                        "accel_gate_deg": accel_gate_deg}  # fmt: skip
 
 
 def _records_and_calibration():
@@ -69,9 +79,9 @@ def main(out_path):
             d[list(columns.GYRO)].to_numpy(), d[list(columns.ACCEL)].to_numpy()
         )
         tilt[key] = {}
-        for gn, an in GRID:
-            att = attitude.attitude_ekf(t, w, f, gyro_noise=gn, accel_noise=an, **EKF_FIXED)
-            tilt[key][gn, an] = scoring.best_shift(d, att.q)[1]
+        for gn, an, gate in GRID:
+            att = attitude.attitude_ekf(t, w, f, **_settings(gn, an, gate))
+            tilt[key][gn, an, gate] = scoring.best_shift(d, att.q)[1]
         libs[key] = {name: scoring.best_shift(d, run_library(name, t, w, f))[1]
                      for name in ("Madgwick", "Mahony", "ahrs EKF", "Fusion")}  # fmt: skip
         print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
@@ -79,15 +89,15 @@ def main(out_path):
     rows, pairs = [], {"causal": [], "smooth": []}
     ends, tilt_nees = {"causal": [], "smooth": []}, {"causal": [], "smooth": []}
     for key, d in records.items():
-        (gn, an), held_out = chosen[key]
+        (gn, an, gate), held_out = chosen[key]
         row = {"file": f"{key[0]}_path{key[1]}", "sigma_g": gn, "sigma_a": an,
-               "ekf_tilt_rms_deg": held_out}  # fmt: skip
+               "accel_gate_deg": gate, "ekf_tilt_rms_deg": held_out}  # fmt: skip
         row |= {f"{k}_deg": v for k, v in libs[key].items()}
         row["best_library_deg"] = min(libs[key].values())
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
-                attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
+                attitude_options=_settings(gn, an, gate),
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             pairs[mode] += ev["position_nees"]
@@ -129,15 +139,16 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
     files by mean |ln NEES_z| (0 when the σ is honest), with each file's σ_g, σ_a of ``main``."""
     records, cal = _records_and_calibration()
     with open(scored_path) as fh:
-        chosen = {r["file"]: (r["sigma_g"], r["sigma_a"]) for r in json.load(fh)["rows"]}
+        chosen = {r["file"]: (r["sigma_g"], r["sigma_a"], r.get("accel_gate_deg", 0.0))
+                  for r in json.load(fh)["rows"]}  # fmt: skip
     nees = {}
     for key, d in records.items():
-        gn, an = chosen[f"{key[0]}_path{key[1]}"]
+        gn, an, gate = chosen[f"{key[0]}_path{key[1]}"]
         nees[key] = {}
         for s in grid:
             out, att, _, _ = tracking.track(
                 d, calibration=cal[key], leak_options={"scale_std": s},
-                attitude_options=EKF_FIXED | {"gyro_noise": gn, "accel_noise": an},
+                attitude_options=_settings(gn, an, gate),
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             nees[key][s] = ev["position_nees"][2]
