@@ -8,13 +8,23 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
   calibration that ships with a board would;
 * the causal EKF runs on a grid of (σ_g, σ_a, accelerometer gate); each file's setting is
   chosen on the files of the *other* boards (:func:`imulib.scoring.leave_one_group_out`) by
-  mean tilt RMS at each run's own best clock shift (:func:`imulib.scoring.best_shift`, tool
-  truth, no per-record fit);
+  the **geometric** mean tilt RMS at each run's own best clock shift
+  (:func:`imulib.scoring.best_shift`, tool truth, no per-record fit). The criterion was
+  decided before this run and is :data:`CRITERION`: the last run's arithmetic mean let one
+  file (MPU6050RM3100 path 1, 4–6° where the others are near 2°) choose σ_a for every fold;
+  the geometric mean is the mean log ratio to each file's best library, the goal's own
+  comparison, so each file counts by its ratio;
 * ahrs Madgwick, Mahony (per-sample dt), the ahrs EKF and x-io Fusion run on the same calibrated
   inputs, each scored at its own best shift;
 * with the chosen setting, ``tracking.track`` (causal and ``smooth=True``) gives each
   (file, axis) position NEES (time-averaged and at the end) at the calibration's latency, and the
-  tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`.
+  tilt NEES per degree of freedom, tested with :func:`imulib.scoring.honesty`;
+* heading (``--mag``, :func:`heading`): the 3-D attitude error (after each run's best clock
+  shift and one constant heading offset, :func:`imulib.scoring.attitude_error_deg`) of
+  ``tracking.track(mag=True)`` (hard/soft iron as :func:`_mag_calibration` finds them, the
+  disturbance gate), on a grid of the heading measurement's σ chosen by the same folds and
+  criterion, against the EKF without the magnetometer and against Fusion (magnetic rejection 10°),
+  Madgwick and Mahony MARG on the same calibrated field.
 
 Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (minutes on 2
 cores, the EKF compiled); the committed JSON is the run the closing note of issue 23 quotes. Then
@@ -24,6 +34,7 @@ vertical error model's σ by the same folds (:func:`vertical`).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 
@@ -32,6 +43,7 @@ import numpy as np
 import imulib
 from imulib import attitude, columns, datasets, scoring, tracking, truth
 from imulib.chapters.real_motion import run_library  # chapter 6's library runs
+from imulib.magnetometer import fit_ellipsoid
 from imulib.reference_calibration import gyro_against_reference
 from imulib.track_inputs import TrackCalibration
 
@@ -39,6 +51,12 @@ from imulib.track_inputs import TrackCalibration
 #: that the compiled EKF makes a setting cheap (σ_a of 2.5 was chosen at the edge of the grid)
 GRID = [(g, a, gate) for g in (0.002, 0.005, 0.02) for a in (0.6, 1.25, 2.5, 5.0)
         for gate in (0.0, 10.0)]  # fmt: skip
+#: σ of one magnetometer heading measurement, deg (``mag_heading_std``; the EKF's default is
+#: 5°). The field next to the robot is disturbed for seconds at a time, so one sample's error is
+#: far from independent of the next: at ~100 Hz a white-noise σ of 5° claims 0.5° a second.
+MAG_GRID_DEG = (5.0, 30.0, 100.0, 300.0)
+#: How the folds average the training files' scores (decided before the run; module docstring).
+CRITERION = "geometric"
 EKF_FIXED = {"accel_bias0_std": 0.5, "bias0_std": 0.003, "bias_walk": 1e-5,
              "gyro_scale_std": 0.02}  # fmt: skip
 
@@ -70,6 +88,20 @@ def _records_and_calibration():
     return records, cal
 
 
+def _mag_calibration(records, key):
+    """Hard and soft iron as ``imulib track --mag`` finds them: an ellipsoid fitted on the
+    record itself; where the record refuses one (the path-2 records turn about too few axes),
+    an ellipsoid fitted on the board's other paths together, as ``--calibration`` would give.
+    Returns the calibration and where it came from."""
+    board, n = key
+    try:
+        return fit_ellipsoid(records[key][list(columns.MAG)].to_numpy()), "this record"
+    except ValueError:
+        others = [d for (b, m), d in records.items() if b == board and m != n]
+        raw = np.vstack([d[list(columns.MAG)].to_numpy() for d in others])
+        return fit_ellipsoid(raw), "the board's other paths"
+
+
 def main(out_path):
     records, cal = _records_and_calibration()
     tilt, libs = {}, {}
@@ -85,7 +117,7 @@ def main(out_path):
         libs[key] = {name: scoring.best_shift(d, run_library(name, t, w, f))[1]
                      for name in ("Madgwick", "Mahony", "ahrs EKF", "Fusion")}  # fmt: skip
         print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
-    chosen = scoring.leave_one_group_out(tilt, group=lambda r: r[0])
+    chosen = scoring.leave_one_group_out(tilt, group=lambda r: r[0], mean=CRITERION)
     rows, pairs = [], {"causal": [], "smooth": []}
     ends, tilt_nees = {"causal": [], "smooth": []}, {"causal": [], "smooth": []}
     for key, d in records.items():
@@ -128,9 +160,64 @@ def main(out_path):
         "worst_causal_excess_deg": float(np.max(ekf - best)),
         "worst_smooth_ratio": float(np.max(smooth / best)),
     }  # fmt: skip
+    summary["heading"] = heading(records, cal, chosen)
+    summary["criterion"] = CRITERION
     with open(out_path, "w") as fh:
         json.dump(summary, fh, indent=1, default=float)
     print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
+    print(json.dumps(summary["heading"]["goal"], indent=1, default=float))
+
+
+def _attitude_rms(d, q):
+    """3-D attitude RMS (deg) at the run's own best clock shift (by tilt), after one constant
+    heading offset (:func:`imulib.scoring.attitude_error_deg`), over the truth's valid samples."""
+    shift, _ = scoring.best_shift(d, q)
+    err, _ = scoring.attitude_error_deg(q, truth.truth_in_nav_frame(d, shift)[0])
+    return float(np.sqrt(np.mean(err[truth.truth_ok(d)] ** 2)))
+
+
+def heading(records, cal, chosen):
+    """Issue 23's heading goal: each file's ``--mag`` run, its σ chosen by the folds."""
+    scores, rows = {}, {}
+    columns_used = (columns.GYRO, columns.ACCEL, columns.MAG)
+    for key, d in records.items():
+        (gn, an, gate), _ = chosen[key]
+        options = _settings(gn, an, gate)
+        t = d["t_s"].to_numpy()
+        mag_cal, source = _mag_calibration(records, key)
+        board_cal = dataclasses.replace(cal[key], mag=mag_cal.to_dict())
+        w, f, m = board_cal.apply(*(d[list(c)].to_numpy() for c in columns_used))
+        without = tracking.track(d, calibration=cal[key], attitude_options=options)[1]
+        scores[key] = {
+            s: _attitude_rms(d, tracking.track(
+                d, calibration=board_cal, mag=True,
+                attitude_options=options | {"mag_heading_std": np.radians(s)},
+            )[1].q)
+            for s in MAG_GRID_DEG
+        }  # fmt: skip
+        rows[key] = {"mag_calibration": source, "mag_fit_residual": mag_cal.residual_rms,
+                     "without_mag_deg": _attitude_rms(d, without.q)} | {
+            f"{name}_marg_deg": _attitude_rms(d, run_library(name, t, w, f, mag=m))
+            for name in ("Madgwick", "Mahony", "Fusion")
+        }  # fmt: skip
+        print(key, {k: round(v, 2) for k, v in scores[key].items()}, rows[key], flush=True)
+    held = scoring.leave_one_group_out(scores, group=lambda r: r[0], mean=CRITERION)
+    out = []
+    for key, row in rows.items():
+        best_lib = min(row[f"{name}_marg_deg"] for name in ("Madgwick", "Mahony", "Fusion"))
+        out.append({"file": f"{key[0]}_path{key[1]}", "mag_heading_std_deg": held[key][0],
+                    "with_mag_deg": held[key][1], **row, "best_marg_library_deg": best_lib,
+                    "grid_deg": scores[key]})  # fmt: skip
+    with_mag = np.array([r["with_mag_deg"] for r in out])
+    without = np.array([r["without_mag_deg"] for r in out])
+    best = np.array([r["best_marg_library_deg"] for r in out])
+    goal = {
+        "files_at_most_best_marg_library": int(np.sum(with_mag <= best)),
+        "files_at_most_1.02_without_mag": int(np.sum(with_mag <= 1.02 * without)),
+        "mean_with_mag": float(with_mag.mean()), "mean_without_mag": float(without.mean()),
+        "mean_best_marg_library": float(best.mean()), "n": len(out),
+    }  # fmt: skip
+    return {"rows": out, "goal": goal}
 
 
 def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):

@@ -33,8 +33,10 @@ __all__ = [
     "exp",
     "log",
     "matrix",
+    "matrix_rows",
     "conjugate",
     "normalize",
+    "slerp",
     "multiply_single",
     "exp_single",
     "matrix_single",
@@ -113,8 +115,14 @@ def log(q) -> np.ndarray:
 
 def matrix(q) -> np.ndarray:
     """Rotation matrix R(q) (sensor → navigation) of unit quaternions, (..., 4) → (..., 3, 3)."""
-    rows = _matrix_rows(*_components(q))
-    return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+    return np.stack([np.stack(row, axis=-1) for row in matrix_rows(q)], axis=-2)
+
+
+def matrix_rows(q) -> tuple:
+    """R(q)'s nine entries as three rows of three arrays of q's leading shape: what
+    :func:`matrix` stacks, for a caller that needs one row (row 2 is navigation z, "up", in
+    sensor axes)."""
+    return _matrix_rows(*_components(q))
 
 
 def conjugate(q) -> np.ndarray:
@@ -126,6 +134,49 @@ def normalize(q) -> np.ndarray:
     """q / |q| along the last axis."""
     q = np.asarray(q, float)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def slerp(t_knots, q_knots, t_query) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions given at increasing times.
+
+    Between the knots k and k+1 the rotation turns at a constant rate about one axis, the
+    shorter way round: q(t) = q_k ⊗ Exp(τ Log(q_k* ⊗ q_{k+1})), τ = (t − t_k)/(t_{k+1} − t_k)
+    (Sola 2017, eq. 229; what SciPy's ``Slerp`` computes, with arrays instead of ``Rotation``
+    objects, about 20× faster on a few thousand samples). Query times outside the knots are an
+    error, as for SciPy; clip them first where the ends should be held.
+
+    Parameters
+    ----------
+    t_knots : array_like, (K,)
+        Strictly increasing knot times, s (K ≥ 2).
+    q_knots : array_like, (K, 4)
+        Unit quaternions at the knots, scalar first.
+    t_query : array_like, (N,)
+        Times to interpolate at, inside [t_knots[0], t_knots[-1]].
+
+    Returns
+    -------
+    numpy.ndarray, (N, 4)
+
+    Examples
+    --------
+    >>> q = slerp([0.0, 1.0], [[1.0, 0.0, 0.0, 0.0], exp([0.0, 0.0, np.pi / 2])], [0.5])
+    >>> np.round(np.degrees(log(q)), 9).tolist()  # half of 90° about z
+    [[0.0, 0.0, 45.0]]
+    """
+    t_knots, t_query = np.asarray(t_knots, float), np.asarray(t_query, float)
+    q_knots = np.asarray(q_knots, float)
+    if t_knots.size < 2 or np.any(np.diff(t_knots) <= 0):
+        raise ValueError("slerp needs at least two strictly increasing knot times")
+    if t_query.size and (t_query.min() < t_knots[0] or t_query.max() > t_knots[-1]):
+        raise ValueError(
+            f"slerp query times [{t_query.min()}, {t_query.max()}] leave the knots "
+            f"[{t_knots[0]}, {t_knots[-1]}]"
+        )
+    k = np.clip(np.searchsorted(t_knots, t_query, side="right") - 1, 0, t_knots.size - 2)
+    step = log(multiply(conjugate(q_knots[:-1]), q_knots[1:]))  # (K-1, 3), each ≤ π
+    tau = (t_query - t_knots[k]) / (t_knots[k + 1] - t_knots[k])
+    return multiply(q_knots[k], exp(tau[:, None] * step[k]))
 
 
 def multiply_single(p, q) -> np.ndarray:

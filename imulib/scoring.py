@@ -59,21 +59,35 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
 def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:
     """Tilt RMS (deg) of the orientation ``q_est`` (N, 4) at each clock shift of the truth.
 
-    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.truth.truth_ok`.
+    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.truth.truth_ok`. The
+    truth is slerped (:func:`imulib.quaternion.slerp`) at t − s, held at its ends; the error is
+    :func:`up_error_deg`'s angle between the two "up" directions, computed for
+    :data:`_SHIFTS_AT_ONCE` shifts at a time.
     """
-    from scipy.spatial.transform import Rotation, Slerp  # lazy: SciPy only for this score
-
     t = df["t_s"].to_numpy(float)
     ok = truth_ok(df)
     use = ok if samples is None else ok & np.asarray(samples, bool)
-    q_true = df[list(TRUTH_QUATERNION)].to_numpy(float)
-    slerp = Slerp(t[ok], Rotation.from_quat(q_true[ok][:, [1, 2, 3, 0]]))
-    q_est = np.asarray(q_est, float)[use]
-    out = np.empty(len(shifts_s))
-    for i, s in enumerate(shifts_s):
-        q = slerp(np.clip(t[use] - s, t[ok][0], t[ok][-1])).as_quat()[:, [3, 0, 1, 2]]
-        out[i] = math.sqrt(float(np.mean(up_error_deg(q_est, q) ** 2)))  # heading-free
+    t_ok, q_true = t[ok], df[list(TRUTH_QUATERNION)].to_numpy(float)[ok]
+    up_est = _up(np.asarray(q_est, float)[use])
+    shifts_s = np.asarray(shifts_s, float)
+    out = np.empty(shifts_s.size)
+    for i in range(0, shifts_s.size, _SHIFTS_AT_ONCE):
+        s = shifts_s[i : i + _SHIFTS_AT_ONCE, None]
+        tq = np.clip(t[use] - s, t_ok[0], t_ok[-1])
+        up_true = _up(quaternion.slerp(t_ok, q_true, tq.ravel())).reshape(*tq.shape, 3)
+        cross = np.linalg.norm(np.cross(up_true, up_est), axis=-1)
+        angle = np.degrees(np.arctan2(cross, np.sum(up_true * up_est, axis=-1)))
+        out[i : i + len(s)] = np.sqrt(np.mean(angle**2, axis=-1))
     return out
+
+
+#: Clock shifts scored together by :func:`tilt_rms_at_shifts` (memory: 16 × N × 4 floats).
+_SHIFTS_AT_ONCE = 16
+
+
+def _up(q) -> np.ndarray:
+    """Navigation z in sensor axes: row 2 of R(q), (..., 4) → (..., 3)."""
+    return np.stack(quaternion.matrix_rows(q)[2], axis=-1)
 
 
 def best_shift(df, q_est, shifts_s=SHIFT_GRID_S, **kwargs) -> tuple[float, float]:
@@ -105,7 +119,7 @@ def chi2_mean_bounds(n: int, dof: int = 1, alpha: float = 0.05) -> tuple[float, 
     return (1 - c - z * math.sqrt(c)) ** 3, (1 - c + z * math.sqrt(c)) ** 3
 
 
-def leave_one_group_out(scores: dict, group) -> dict:
+def leave_one_group_out(scores: dict, group, mean: str = "arithmetic") -> dict:
     """Leave-one-group-out choice of a setting: each record gets the setting whose mean score
     over the *other* groups' records is smallest, and is scored with it.
 
@@ -115,20 +129,29 @@ def leave_one_group_out(scores: dict, group) -> dict:
         ``{record: {setting: score}}`` (smaller is better), every record with the same settings.
     group : callable
         ``group(record)`` → its group (for the robot files: the board).
+    mean : {"arithmetic", "geometric"}
+        How the training records' scores are averaged. The geometric mean (of positive scores)
+        weighs each record by its *ratio* between settings: one record whose scores are far
+        larger than the others' cannot decide the choice alone. It is the mean log ratio to any
+        per-record constant too (each record's best setting, its best library), so it ranks
+        settings as those criteria would.
 
     Returns
     -------
     dict
         ``{record: (setting, held-out score)}``.
     """
+    if mean not in ("arithmetic", "geometric"):
+        raise ValueError(f"mean must be 'arithmetic' or 'geometric', got {mean!r}")
     records = list(scores)
     settings = list(scores[records[0]])
+    average = np.mean if mean == "arithmetic" else lambda v: np.exp(np.mean(np.log(v)))
     out = {}
     for r in records:
         train = [o for o in records if group(o) != group(r)]
         if not train:
             raise ValueError(f"no record outside the group of {r!r} to choose on")
-        chosen = min(settings, key=lambda s: np.mean([scores[o][s] for o in train]))
+        chosen = min(settings, key=lambda s: average([scores[o][s] for o in train]))
         out[r] = (chosen, scores[r][chosen])
     return out
 

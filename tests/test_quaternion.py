@@ -107,3 +107,26 @@ def test_broadcasts_over_leading_axes_and_normalizes():
     np.testing.assert_allclose(
         np.linalg.norm(quaternion.normalize(3.0 * q), axis=-1), 1.0, atol=2 * EPS
     )
+
+
+def test_slerp_agrees_with_scipy_and_turns_the_shorter_way():
+    # SciPy's Slerp (an independent implementation) on random knots, irregular times, queries
+    # on and between the knots; q and −q are one rotation, so compare rotation matrices.
+    from scipy.spatial.transform import Slerp
+
+    t_knots = np.cumsum(RNG.uniform(0.001, 0.02, 200))
+    q_knots = quaternion.exp(np.cumsum(RNG.normal(scale=0.3, size=(200, 3)), axis=0))
+    q_knots[::7] *= -1  # sign flips between knots: the shorter way round must be taken
+    t_query = np.concatenate([t_knots, RNG.uniform(t_knots[0], t_knots[-1], 1000)])
+    ours = quaternion.slerp(t_knots, q_knots, t_query)
+    theirs = Slerp(t_knots, _scipy(q_knots))(t_query)
+    np.testing.assert_allclose(quaternion.matrix(ours), theirs.as_matrix(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(ours, axis=1), 1.0, rtol=0, atol=4 * EPS)
+
+
+def test_slerp_refuses_times_outside_its_knots():
+    q = quaternion.exp(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="leave the knots"):
+        quaternion.slerp([0.0, 1.0], q, [1.5])
+    with pytest.raises(ValueError, match="increasing"):
+        quaternion.slerp([0.0, 0.0], q, [0.0])

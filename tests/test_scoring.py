@@ -32,6 +32,31 @@ def test_best_shift_finds_a_known_clock_shift():
     assert scoring.tilt_rms_at_shifts(df, late, [0.0])[0] > 10 * rms
 
 
+def test_tilt_rms_at_shifts_is_the_per_shift_scipy_slerp():
+    # The blocked, vectorised score against the plain recipe: SciPy's Slerp of the truth at each
+    # shift, then up_error_deg; a filter's own estimate (not the truth) so that errors are real.
+    from scipy.spatial.transform import Rotation, Slerp
+
+    df = datasets.load("robot-lsm9ds0-path2")
+    t = df["t_s"].to_numpy()
+    est = attitude.attitude_ekf(
+        t,
+        df[["gx_rads", "gy_rads", "gz_rads"]].to_numpy(),
+        df[["ax_mps2", "ay_mps2", "az_mps2"]].to_numpy(),
+    ).q
+    ok = scoring.truth_ok(df)
+    q_true = df[["truth_qw", "truth_qx", "truth_qy", "truth_qz"]].to_numpy()[ok]
+    slerp = Slerp(t[ok], Rotation.from_quat(q_true[:, [1, 2, 3, 0]]))
+    shifts = scoring.SHIFT_GRID_S[::4]
+    expected = [
+        np.sqrt(np.mean(scoring.up_error_deg(
+            est[ok], slerp(np.clip(t[ok] - s, t[ok][0], t[ok][-1])).as_quat()[:, [3, 0, 1, 2]]
+        ) ** 2))
+        for s in shifts
+    ]  # fmt: skip
+    np.testing.assert_allclose(scoring.tilt_rms_at_shifts(df, est, shifts), expected, rtol=1e-12)
+
+
 def test_up_error_ignores_heading():
     q = attitude.quat_exp([[0.1, -0.2, 0.3]])
     turned = attitude.quat_multiply(attitude.quat_exp([0.0, 0.0, 1.0]), q)  # about nav z
@@ -75,3 +100,19 @@ def test_attitude_error_removes_one_constant_heading_offset():
     q_bad = attitude.quat_multiply(q_est, attitude.quat_exp([np.deg2rad(2.0), 0.0, 0.0]))
     err, _ = scoring.attitude_error_deg(q_bad, q_true)
     assert np.median(err) == pytest.approx(2.0, abs=0.1)
+
+
+def test_geometric_leave_one_group_out_is_not_decided_by_one_large_record():
+    # Three records prefer "a" by 20 % (2.0 against 2.4); one large record prefers "b" by a
+    # factor of 1.5 (6 against 9). The arithmetic mean follows the large record
+    # ((3·2 + 9)/4 = 3.75 > (3·2.4 + 6)/4 = 3.3: "b"); the geometric mean weighs ratios:
+    # 3·ln(2/2.4) + ln(9/6) = −0.547 + 0.405 < 0: "a" (a closed form).
+    scores = {("B", 1): {"a": 9.0, "b": 6.0}} | {
+        (g, 1): {"a": 2.0, "b": 2.4} for g in "CDE"
+    }  # fmt: skip
+    scores[("A", 1)] = {"a": 1.0, "b": 1.0}
+    arithmetic = scoring.leave_one_group_out(scores, group=lambda r: r[0])
+    geometric = scoring.leave_one_group_out(scores, group=lambda r: r[0], mean="geometric")
+    assert arithmetic[("A", 1)][0] == "b" and geometric[("A", 1)][0] == "a"
+    with pytest.raises(ValueError, match="geometric"):
+        scoring.leave_one_group_out(scores, group=lambda r: r[0], mean="median")

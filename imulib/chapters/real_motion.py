@@ -179,7 +179,7 @@ def band_shares(pos, p_true, ok):
     )
 
 
-def run_library(name: str, t, w, f, rejection_deg: float = 10.0) -> np.ndarray:
+def run_library(name: str, t, w, f, rejection_deg: float = 10.0, mag=None) -> np.ndarray:
     """One of :data:`LIBRARIES` on a record, with its defaults and per-sample time steps.
 
     Parameters
@@ -191,7 +191,12 @@ def run_library(name: str, t, w, f, rejection_deg: float = 10.0) -> np.ndarray:
     t, w, f : array_like
         Times (s), body rates (rad/s, (N, 3)) and specific force (m/s², (N, 3)).
     rejection_deg : float
-        Fusion's acceleration rejection, degrees; 0 switches it off.
+        Fusion's acceleration rejection, degrees; 0 switches it off. With ``mag`` the same
+        value is its magnetic rejection (its examples use 10° for both).
+    mag : (N, 3) array_like, optional
+        Calibrated magnetic field in the same axes as ``w`` and ``f`` (any unit: every library
+        normalises it): the MARG variants, Fusion's ``update``, Madgwick's and Mahony's
+        ``updateMARG`` (the ahrs EKF is run without it).
 
     Returns
     -------
@@ -214,12 +219,16 @@ def run_library(name: str, t, w, f, rejection_deg: float = 10.0) -> np.ndarray:
             rejection_deg,
             500,
         )  # 0: no rejection
+        if mag is not None:
+            settings.magnetic_rejection = rejection_deg
         ahrs_.set_settings(settings)
+        gyro_dps, accel_g = np.degrees(w), f / STANDARD_GRAVITY_MPS2
         for k in range(t.size):
             ahrs_.set_sample_period(dt[k])
-            ahrs_.update_no_magnetometer(
-                np.degrees(w[k]), f[k] / STANDARD_GRAVITY_MPS2
-            )  # deg/s and g
+            if mag is None:
+                ahrs_.update_no_magnetometer(gyro_dps[k], accel_g[k])
+            else:
+                ahrs_.update(gyro_dps[k], accel_g[k], mag[k])
             out[k] = ahrs_.get_quaternion()
         return out
     from ahrs.common.orientation import acc2q  # development dependency
@@ -236,7 +245,10 @@ def run_library(name: str, t, w, f, rejection_deg: float = 10.0) -> np.ndarray:
     flt = {"Madgwick": Madgwick(), "Mahony": Mahony()}[name]
     q = attitude.quat_from_accel(f[:10].mean(axis=0))
     for k in range(t.size):
-        out[k] = q = flt.updateIMU(q, w[k], f[k], dt=dt[k])
+        if mag is None:
+            out[k] = q = flt.updateIMU(q, w[k], f[k], dt=dt[k])
+        else:
+            out[k] = q = flt.updateMARG(q, w[k], f[k], mag[k], dt=dt[k])
     return out
 
 
