@@ -24,7 +24,8 @@ from .columns import TRUTH_QUATERNION
 from .truth import truth_ok
 
 __all__ = [
-    "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "chi2_mean_bounds",
+    "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "TiltScorer",
+    "chi2_mean_bounds",
     "leave_one_group_out", "honesty", "attitude_error_deg",
 ]  # fmt: skip
 
@@ -59,30 +60,69 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
 def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:
     """Tilt RMS (deg) of the orientation ``q_est`` (N, 4) at each clock shift of the truth.
 
-    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.truth.truth_ok`. The
-    truth is slerped (:func:`imulib.quaternion.slerp`) at t − s, held at its ends; the error is
-    :func:`up_error_deg`'s angle between the two "up" directions, computed for
-    :data:`_SHIFTS_AT_ONCE` shifts at a time.
+    ``samples`` (bool, (N,)): the samples scored; default :func:`imulib.truth.truth_ok`. One
+    estimate's :meth:`TiltScorer.rms`; build a :class:`TiltScorer` to score many on one record.
     """
-    t = df["t_s"].to_numpy(float)
-    ok = truth_ok(df)
-    use = ok if samples is None else ok & np.asarray(samples, bool)
-    t_ok, q_true = t[ok], df[list(TRUTH_QUATERNION)].to_numpy(float)[ok]
-    up_est = _up(np.asarray(q_est, float)[use])
-    shifts_s = np.asarray(shifts_s, float)
-    out = np.empty(shifts_s.size)
-    for i in range(0, shifts_s.size, _SHIFTS_AT_ONCE):
-        s = shifts_s[i : i + _SHIFTS_AT_ONCE, None]
-        tq = np.clip(t[use] - s, t_ok[0], t_ok[-1])
-        up_true = _up(quaternion.slerp(t_ok, q_true, tq.ravel())).reshape(*tq.shape, 3)
-        cross = np.linalg.norm(np.cross(up_true, up_est), axis=-1)
-        angle = np.degrees(np.arctan2(cross, np.sum(up_true * up_est, axis=-1)))
-        out[i : i + len(s)] = np.sqrt(np.mean(angle**2, axis=-1))
-    return out
+    return TiltScorer(df, shifts_s, samples=samples).rms(q_est)
 
 
-#: Clock shifts scored together by :func:`tilt_rms_at_shifts` (memory: 16 × N × 4 floats).
+class TiltScorer:
+    """The truth's "up" at every clock shift of one record, to score estimates against.
+
+    The truth is slerped (:func:`imulib.quaternion.slerp`) at t − s, held at its ends, and its
+    navigation z in tool axes kept for :data:`_SHIFTS_AT_ONCE` shifts at a time, once (up to
+    :data:`_KEEP_BYTES`; a longer record is slerped again at each call). :meth:`rms` is then
+    :func:`up_error_deg`'s angle between the two "up" directions, RMS over the samples: a grid
+    of filter settings on one record costs one slerp of the truth, not one per setting.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A record with truth columns (``t_s``, ``truth_q*``).
+    shifts_s : array_like
+        Clock shifts, s (default :data:`SHIFT_GRID_S`).
+    samples : (N,) bool, optional
+        The samples scored, within :func:`imulib.truth.truth_ok`.
+    """
+
+    def __init__(self, df, shifts_s=SHIFT_GRID_S, *, samples=None):
+        t = df["t_s"].to_numpy(float)
+        ok = truth_ok(df)
+        self.use = ok if samples is None else ok & np.asarray(samples, bool)
+        self.shifts_s = np.asarray(shifts_s, float)
+        self._t_ok, self._q_true = t[ok], df[list(TRUTH_QUATERNION)].to_numpy(float)[ok]
+        self._t_use = t[self.use]
+        starts = range(0, self.shifts_s.size, _SHIFTS_AT_ONCE)
+        keep = self.shifts_s.size * self._t_use.size * 3 * 8 <= _KEEP_BYTES
+        self._kept = [self._up_true(i) for i in starts] if keep else None
+
+    def _up_true(self, i):
+        s = self.shifts_s[i : i + _SHIFTS_AT_ONCE, None]
+        tq = np.clip(self._t_use - s, self._t_ok[0], self._t_ok[-1])
+        return _up(quaternion.slerp(self._t_ok, self._q_true, tq.ravel())).reshape(*tq.shape, 3)
+
+    def rms(self, q_est) -> np.ndarray:
+        """Tilt RMS (deg) of ``q_est`` ((N, 4), the record's samples) at each shift."""
+        up_est = _up(np.asarray(q_est, float)[self.use])
+        out = np.empty(self.shifts_s.size)
+        for b, i in enumerate(range(0, self.shifts_s.size, _SHIFTS_AT_ONCE)):
+            up_true = self._up_true(i) if self._kept is None else self._kept[b]
+            cross = np.linalg.norm(np.cross(up_true, up_est), axis=-1)
+            angle = np.degrees(np.arctan2(cross, np.sum(up_true * up_est, axis=-1)))
+            out[i : i + len(up_true)] = np.sqrt(np.mean(angle**2, axis=-1))
+        return out
+
+    def best(self, q_est) -> tuple[float, float]:
+        """(shift s, tilt RMS deg) at the best shift, as :func:`best_shift`."""
+        rms = self.rms(q_est)
+        i = int(np.argmin(rms))
+        return float(self.shifts_s[i]), float(rms[i])
+
+
+#: Clock shifts scored together by :class:`TiltScorer` (memory: 16 × N × 4 floats).
 _SHIFTS_AT_ONCE = 16
+#: Largest truth "up" table a :class:`TiltScorer` keeps between calls, bytes.
+_KEEP_BYTES = 64 * 2**20
 
 
 def _up(q) -> np.ndarray:
@@ -90,11 +130,9 @@ def _up(q) -> np.ndarray:
     return np.stack(quaternion.matrix_rows(q)[2], axis=-1)
 
 
-def best_shift(df, q_est, shifts_s=SHIFT_GRID_S, **kwargs) -> tuple[float, float]:
+def best_shift(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> tuple[float, float]:
     """(shift s, tilt RMS deg) at the grid's best clock shift (module docstring)."""
-    rms = tilt_rms_at_shifts(df, q_est, shifts_s, **kwargs)
-    i = int(np.argmin(rms))
-    return float(shifts_s[i]), float(rms[i])
+    return TiltScorer(df, shifts_s, samples=samples).best(q_est)
 
 
 def chi2_mean_bounds(n: int, dof: int = 1, alpha: float = 0.05) -> tuple[float, float]:

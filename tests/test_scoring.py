@@ -57,6 +57,19 @@ def test_tilt_rms_at_shifts_is_the_per_shift_scipy_slerp():
     np.testing.assert_allclose(scoring.tilt_rms_at_shifts(df, est, shifts), expected, rtol=1e-12)
 
 
+def test_tilt_scorer_kept_or_not_scores_alike(monkeypatch):
+    # The kept truth table and the one slerped again at each call (a long record) are the
+    # same arithmetic: equal to the bit; best() is best_shift's (shift, rms).
+    df = datasets.load("robot-mpu9150-path1")
+    q = df[["truth_qw", "truth_qx", "truth_qy", "truth_qz"]].to_numpy()[::-1].copy()
+    kept = scoring.TiltScorer(df)
+    monkeypatch.setattr(scoring, "_KEEP_BYTES", 0)
+    again = scoring.TiltScorer(df)
+    assert kept._kept is not None and again._kept is None
+    np.testing.assert_array_equal(kept.rms(q), again.rms(q))
+    assert kept.best(q) == scoring.best_shift(df, q)
+
+
 def test_up_error_ignores_heading():
     q = attitude.quat_exp([[0.1, -0.2, 0.3]])
     turned = attitude.quat_multiply(attitude.quat_exp([0.0, 0.0, 1.0]), q)  # about nav z

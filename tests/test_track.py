@@ -1,6 +1,7 @@
 """imulib track on every robot-arm recording (in-process, see cli_run); the kalman verdict."""
 
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -210,3 +211,13 @@ def test_track_command_without_the_best_shift_keeps_its_headline():
     assert "best_shift" in full["scores"] and "best_shift" not in lean["scores"]
     assert lean["tilt_rms_deg"] == full["tilt_rms_deg"]
     pd.testing.assert_frame_equal(lean_table, table)
+
+
+def test_track_mag_heading_std_is_an_option_and_weighs_the_magnetometer(tmp_path):
+    # The default (300° a sample, chosen by the leave-one-board-out scoring) weighs the field
+    # far less than 5° does: the heading σ at the end is larger, and 5° narrows it (the
+    # filter's own covariance, so the order is a property of the Kalman update, not of data).
+    default, table = _track(tmp_path, "--mag")
+    tight, tight_table = _track(tmp_path, "--mag", "--mag-heading-std", "5")
+    assert tight["noise"]["mag_heading_std"] == pytest.approx(math.radians(5.0))
+    assert tight_table["heading_std_deg"].iloc[-1] < table["heading_std_deg"].iloc[-1]

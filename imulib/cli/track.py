@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -34,6 +35,13 @@ def add_parser(sub) -> None:
         dest="use_mag",
         action="store_true",
         help="heading from the magnetometer (hard/soft iron, disturbance gate)",
+    )
+    p.add_argument(
+        "--mag-heading-std",
+        type=positive,
+        metavar="DEG",
+        help="with --mag: σ of one sample's magnetometer heading, degrees (default 300, chosen "
+        "on the robot recordings: their field is disturbed for seconds at a time)",
     )
     p.add_argument(
         "--zupt",
@@ -98,7 +106,11 @@ def run(args):
         noise = {}
         for path in args.noise_from:
             noise |= track_inputs.noise_from_allan(input_file(path), sampling.mean_rate_hz)
-        given = {"gyro_noise": args.gyro_noise, "accel_noise": args.accel_noise}
+        given = {
+            "gyro_noise": args.gyro_noise,
+            "accel_noise": args.accel_noise,
+            "mag_heading_std": args.mag_heading_std and math.radians(args.mag_heading_std),
+        }
         noise |= {k: v for k, v in given.items() if v is not None}
         summary, table, figure = tracking.track_command(
             df, plot=out["output"] is not None, title=Path(args.file).name,
