@@ -7,13 +7,10 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
   same board (:func:`imulib.reference_calibration.gyro_against_reference`), as the per-board
   calibration that ships with a board would;
 * the causal EKF runs on a grid of (σ_g, σ_a, accelerometer gate); each file's setting is
-  chosen on the files of the *other* boards (:func:`imulib.scoring.leave_one_group_out`) by
-  the **geometric** mean tilt RMS at each run's own best clock shift
-  (:func:`imulib.scoring.best_shift`, tool truth, no per-record fit). The criterion was
-  decided before this run and is :data:`CRITERION`: the last run's arithmetic mean let one
-  file (MPU6050RM3100 path 1, 4–6° where the others are near 2°) choose σ_a for every fold;
-  the geometric mean is the mean log ratio to each file's best library, the goal's own
-  comparison, so each file counts by its ratio;
+  chosen on the files of the *other* boards by the **geometric** mean tilt RMS at each run's
+  own best clock shift (tool truth, no per-record fit): :mod:`imulib.chapters.held_out`, which
+  chapter 6 runs too. The criterion was decided before this run: the last run's arithmetic
+  mean let one file (MPU6050RM3100 path 1, 4–6° where the others are near 2°) weigh most;
 * ahrs Madgwick, Mahony (per-sample dt), the ahrs EKF and x-io Fusion run on the same calibrated
   inputs, each scored at its own best shift;
 * with the chosen setting, ``tracking.track`` (causal and ``smooth=True``) gives each
@@ -41,30 +38,17 @@ import sys
 import numpy as np
 
 import imulib
-from imulib import attitude, columns, datasets, scoring, tracking, truth
+from imulib import columns, datasets, scoring, tracking, truth
+from imulib.chapters import held_out
 from imulib.chapters.real_motion import run_library  # chapter 6's library runs
 from imulib.magnetometer import fit_ellipsoid
 from imulib.reference_calibration import gyro_against_reference
 from imulib.track_inputs import TrackCalibration
 
-#: (σ_g rad/s/√Hz, σ_a m/s², accelerometer gate °): the last stop's six settings, widened now
-#: that the compiled EKF makes a setting cheap (σ_a of 2.5 was chosen at the edge of the grid)
-GRID = [(g, a, gate) for g in (0.002, 0.005, 0.02) for a in (0.6, 1.25, 2.5, 5.0)
-        for gate in (0.0, 10.0)]  # fmt: skip
 #: σ of one magnetometer heading measurement, deg (``mag_heading_std``; the EKF's default is
 #: 5°). The field next to the robot is disturbed for seconds at a time, so one sample's error is
 #: far from independent of the next: at ~100 Hz a white-noise σ of 5° claims 0.5° a second.
 MAG_GRID_DEG = (5.0, 30.0, 100.0, 300.0)
-#: How the folds average the training files' scores (decided before the run; module docstring).
-CRITERION = "geometric"
-EKF_FIXED = {"accel_bias0_std": 0.5, "bias0_std": 0.003, "bias_walk": 1e-5,
-             "gyro_scale_std": 0.02}  # fmt: skip
-
-
-def _settings(gyro_noise, accel_noise, accel_gate_deg):
-    """The EKF's options for one setting of :data:`GRID`."""
-    return EKF_FIXED | {"gyro_noise": gyro_noise, "accel_noise": accel_noise,
-                        "accel_gate_deg": accel_gate_deg}  # fmt: skip
 
 
 def _records_and_calibration():
@@ -104,32 +88,30 @@ def _mag_calibration(records, key):
 
 def main(out_path):
     records, cal = _records_and_calibration()
-    tilt, libs = {}, {}
-    for key, d in records.items():
-        t = d["t_s"].to_numpy()
-        w, f, _ = cal[key].apply(
-            d[list(columns.GYRO)].to_numpy(), d[list(columns.ACCEL)].to_numpy()
-        )
-        tilt[key] = {}
-        for gn, an, gate in GRID:
-            att = attitude.attitude_ekf(t, w, f, **_settings(gn, an, gate))
-            tilt[key][gn, an, gate] = scoring.best_shift(d, att.q)[1]
-        libs[key] = {name: scoring.best_shift(d, run_library(name, t, w, f))[1]
-                     for name in ("Madgwick", "Mahony", "ahrs EKF", "Fusion")}  # fmt: skip
+
+    def inputs(board, n):  # the calibrated record, as chapter 6's RealMotion.inputs
+        d = records[board, n]
+        w, f, _ = cal[board, n].apply(d[list(columns.GYRO)].to_numpy(),
+                                      d[list(columns.ACCEL)].to_numpy())  # fmt: skip
+        return d["t_s"].to_numpy(), w, f
+
+    tilt = held_out.tilt_grid(records, inputs)
+    libs = held_out.library_scores(records, lambda b, n, name: run_library(name, *inputs(b, n)))
+    for key in records:
         print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
-    chosen = scoring.leave_one_group_out(tilt, group=lambda r: r[0], mean=CRITERION)
+    chosen = held_out.choose(tilt)
     rows, pairs = [], {"causal": [], "smooth": []}
     ends, tilt_nees = {"causal": [], "smooth": []}, {"causal": [], "smooth": []}
     for key, d in records.items():
-        (gn, an, gate), held_out = chosen[key]
+        (gn, an, gate), held_rms = chosen[key]
         row = {"file": f"{key[0]}_path{key[1]}", "sigma_g": gn, "sigma_a": an,
-               "accel_gate_deg": gate, "ekf_tilt_rms_deg": held_out}  # fmt: skip
+               "accel_gate_deg": gate, "ekf_tilt_rms_deg": held_rms}  # fmt: skip
         row |= {f"{k}_deg": v for k, v in libs[key].items()}
         row["best_library_deg"] = min(libs[key].values())
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
-                attitude_options=_settings(gn, an, gate),
+                attitude_options=held_out.settings(gn, an, gate),
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             pairs[mode] += ev["position_nees"]
@@ -161,7 +143,7 @@ def main(out_path):
         "worst_smooth_ratio": float(np.max(smooth / best)),
     }  # fmt: skip
     summary["heading"] = heading(records, cal, chosen)
-    summary["criterion"] = CRITERION
+    summary["criterion"] = held_out.CRITERION
     with open(out_path, "w") as fh:
         json.dump(summary, fh, indent=1, default=float)
     print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
@@ -182,7 +164,7 @@ def heading(records, cal, chosen):
     columns_used = (columns.GYRO, columns.ACCEL, columns.MAG)
     for key, d in records.items():
         (gn, an, gate), _ = chosen[key]
-        options = _settings(gn, an, gate)
+        options = held_out.settings(gn, an, gate)
         t = d["t_s"].to_numpy()
         mag_cal, source = _mag_calibration(records, key)
         board_cal = dataclasses.replace(cal[key], mag=mag_cal.to_dict())
@@ -201,7 +183,7 @@ def heading(records, cal, chosen):
             for name in ("Madgwick", "Mahony", "Fusion")
         }  # fmt: skip
         print(key, {k: round(v, 2) for k, v in scores[key].items()}, rows[key], flush=True)
-    held = scoring.leave_one_group_out(scores, group=lambda r: r[0], mean=CRITERION)
+    held = held_out.choose(scores)
     out = []
     for key, row in rows.items():
         best_lib = min(row[f"{name}_marg_deg"] for name in ("Madgwick", "Mahony", "Fusion"))
@@ -235,7 +217,7 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
         for s in grid:
             out, att, _, _ = tracking.track(
                 d, calibration=cal[key], leak_options={"scale_std": s},
-                attitude_options=_settings(gn, an, gate),
+                attitude_options=held_out.settings(gn, an, gate),
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             nees[key][s] = ev["position_nees"][2]
