@@ -108,7 +108,8 @@ def table(chosen: dict, libraries: dict, smoothed: dict) -> pd.DataFrame:
     for key, ((gn, an, gate), causal) in chosen.items():
         best = min(libraries[key].values())
         rows.append({
-            "file": record_name(*key), "σ_g": gn, "σ_a (m/s²)": an, "gate (°)": gate,
+            "file": record_name(*key), "σ_g (mrad/s/√Hz)": 1000 * gn, "σ_a (m/s²)": an,
+            "gate (°)": gate,
             "EKF (deg)": causal, "smoothed (deg)": smoothed[key],
             **{f"{name} (deg)": v for name, v in libraries[key].items()},
             "best library (deg)": best, "EKF / best": causal / best,

@@ -10,7 +10,13 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_calibration", "plot_remount", "plot_monte_carlo", "plot_still_detector"]
+__all__ = [
+    "plot_calibration",
+    "plot_remount",
+    "plot_monte_carlo",
+    "plot_still_detector",
+    "plot_held_out",
+]
 
 
 _AXES = {"x": "C0", "y": "C1", "z": "C2"}
@@ -250,5 +256,55 @@ def plot_still_detector(t, speed, calls: dict, scores, title: str, still_mps: fl
     ax2.set_ylabel("share")
     ax2.set_title("all paths of each board")
     ax2.legend(fontsize=7, loc="upper center", ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def plot_held_out(held_out, libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion")):
+    """Held-out tilt RMS per record: the EKF and its smoother against each library.
+
+    Parameters
+    ----------
+    held_out : pandas.DataFrame
+        :func:`imulib.chapters.held_out.table` (one row a record).
+    libraries : sequence of str
+        The library columns drawn (``"<name> (deg)"``).
+
+    Left: each record's tilt RMS (deg), the libraries as thin marks, their best as a cross,
+    the causal EKF and the smoother; a library far off the scale is written at the edge.
+    Right: the EKF's and the smoother's ratio to the best library, with the goals' lines at 1
+    and 0.8.
+    """
+    files = list(held_out.index)[::-1]  # first record on top
+    y = np.arange(len(files))
+    rows = held_out.loc[files]
+    ours = rows[["EKF (deg)", "smoothed (deg)", "best library (deg)"]].to_numpy()
+    right = 1.3 * ours.max()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 6.2), sharey=True,
+                                   gridspec_kw={"width_ratios": [3, 2]})  # fmt: skip
+    for name, colour in zip(libraries, ("C2", "C4", "C5", "C1"), strict=False):
+        v = rows[f"{name} (deg)"].to_numpy()
+        ax1.plot(np.minimum(v, right), y, "|", ms=10, mew=1.5, color=colour, label=name)
+        for k in np.flatnonzero(v > right):
+            ax1.annotate(f"{name} {v[k]:.1f} →", (right, y[k]), xytext=(-4, 5), fontsize=7,
+                         textcoords="offset points", ha="right", color=colour)  # fmt: skip
+    ax1.plot(rows["best library (deg)"], y, "x", color="C3", ms=7, label="best library")
+    ax1.plot(rows["EKF (deg)"], y, "o", color="k", ms=5, label="EKF (causal)")
+    ax1.plot(rows["smoothed (deg)"], y, "o", mfc="none", color="C0", ms=7, label="EKF smoothed")
+    ax1.set_xlim(0, right)
+    ax1.set_yticks(y, files)
+    ax1.set_xlabel("tilt RMS against the tool, each at its best clock shift [deg]")
+    ax1.set_title("held out: each board's setting chosen on the other boards", fontsize=10)
+    ax2.plot(rows["EKF / best"], y, "o", color="k", ms=5, label="EKF / best library")
+    ax2.plot(rows["smoothed / best"], y, "o", mfc="none", color="C0", ms=7,
+             label="smoothed / best library")  # fmt: skip
+    ax2.axvline(1.0, color="k", lw=0.8, ls="--", label="causal goal: ≤ 1")
+    ax2.axvline(0.8, color="C0", lw=0.8, ls=":", label="smoothed goal: ≤ 0.8")
+    ax2.set_xlabel("ratio to the record's best library")
+    ax2.set_title("the goals", fontsize=10)
+    for ax in (ax1, ax2):
+        ax.grid(axis="x", lw=0.4, alpha=0.5)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4 if ax is ax1 else 2,
+                  fontsize=8, frameon=False)  # fmt: skip
     fig.tight_layout()
     return fig
