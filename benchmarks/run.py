@@ -12,7 +12,9 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   RSS is the reported memory; reference: the in-memory :func:`imulib.allan.adev` of the same
   record as float64 (allantools would need several copies of 2 GB).
 
-* ``track-causal-ekf`` / ``track-command``: issue 23's speed goals (:func:`track_cases`).
+* ``track-causal-ekf`` / ``track-command``: issue 23's speed goals (:func:`track_cases`);
+  ``track-engine-crossover-*``: where ``imulib track``'s Python loops cost what numba's fixed
+  cost does (:func:`track_crossover`, :data:`imulib.tracking.COMPILED_MIN_SAMPLES`).
 * ``decode-pololu-2M`` / ``allan-pololu-2M``: ``imulib decode`` and ``imulib allan`` on a
   2,000,000-line Pololu ``Serial`` log (102 MB, generated once into ``benchmarks/``, not
   committed), each in a child process whose peak RSS is the reported memory (issue 14: bounded
@@ -728,7 +730,52 @@ def track_cases():
     out.unlink()
     rows.append(row("track-command", t.size, min(times), 1.0, 0.0,
                     "goal: 1 s, imports included; numba cache warm", cold_s=cold))  # fmt: skip
-    return rows
+    return rows + [track_crossover(smooth) for smooth in (False, True)]
+
+
+_CROSSOVER = """
+import sys, time
+import imulib
+from imulib import datasets, tracking
+smooth = sys.argv[1] == "smooth"
+df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+head = df.iloc[:200].reset_index(drop=True)
+def clock(data, compiled):
+    t0 = time.perf_counter()
+    tracking.track(data, smooth=smooth, compiled=compiled)
+    return time.perf_counter() - t0
+clock(head, False)  # the Python path's own first-call costs
+python = min(clock(df, False) for _ in range(3))
+assert "numba" not in sys.modules
+fixed = clock(head, True) - min(clock(head, True) for _ in range(3))
+print(len(df), python, fixed, min(clock(df, True) for _ in range(3)))
+"""
+
+
+def track_crossover(smooth, repeat=5):
+    """``track-engine-crossover-{causal,smooth}``: the record length from which
+    :func:`imulib.tracking.track` is faster compiled, as :data:`imulib.tracking.
+    COMPILED_MIN_SAMPLES` says it was measured: in each of ``repeat`` fresh processes (both
+    engines under the same load) the Python ``track()`` of MPU9150 path 1 (3,352 samples),
+    numba's fixed cost (the first compiled ``track()`` of 200 samples, importing numba and
+    loading its cached code, minus a later one) and the compiled ``track()``; crossover =
+    fixed / (Python − compiled per sample), the median. seconds: the Python track(),
+    reference: numba's fixed cost + the compiled track() (ratio > 1: Python faster here)."""
+    mode = "smooth" if smooth else "causal"
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", _CROSSOVER, mode], check=True,
+                             capture_output=True, text=True).stdout  # fmt: skip
+        n, python, fixed, compiled = (float(v) for v in out.split())
+        runs.append((fixed / ((python - compiled) / n), python, fixed, compiled))
+    crossover, python, fixed, compiled = sorted(runs)[repeat // 2]
+    from imulib.tracking import COMPILED_MIN_SAMPLES
+
+    return row(f"track-engine-crossover-{mode}", int(n), python, fixed + compiled, 0.0,
+               f"numba import + cache load + compiled track(); crossover {crossover:,.0f} "
+               f"samples (COMPILED_MIN_SAMPLES {COMPILED_MIN_SAMPLES[mode]:,})",
+               crossover_samples=crossover, numba_fixed_s=fixed, compiled_s=compiled,
+               crossovers=sorted(r[0] for r in runs))  # fmt: skip
 
 
 def markdown_table(results) -> str:

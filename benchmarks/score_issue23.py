@@ -97,7 +97,7 @@ def main(out_path):
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
-                attitude_options=_settings(gn, an, gate),
+                attitude_options=_settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             pairs[mode] += ev["position_nees"]
@@ -148,7 +148,7 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
         for s in grid:
             out, att, _, _ = tracking.track(
                 d, calibration=cal[key], leak_options={"scale_std": s},
-                attitude_options=_settings(gn, an, gate),
+                attitude_options=_settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             nees[key][s] = ev["position_nees"][2]

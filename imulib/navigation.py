@@ -326,7 +326,7 @@ def _wiener_compiled(a, F3, Q3, phi, x, P, s, out):
     )  # fmt: skip
 
 
-def smooth_position(pos: PositionResult) -> PositionResult:
+def smooth_position(pos: PositionResult, *, compiled: bool = True) -> PositionResult:
     """Fixed-interval RTS smoother of a :func:`wiener_position` run (``keep_prior=True``).
 
     Each axis's [p, v, a, ℓ] given the whole record (:func:`imulib.smoothing.rts_smooth`):
@@ -336,7 +336,7 @@ def smooth_position(pos: PositionResult) -> PositionResult:
 
     if pos.P is None:
         raise ValueError("the position run has no stored predictions: run it with keep_prior=True")
-    x, P = rts_smooth(pos.x, pos.P, pos.x_prior, pos.P_prior, pos.F)
+    x, P = rts_smooth(pos.x, pos.P, pos.x_prior, pos.P_prior, pos.F, compiled=compiled)
     std = np.sqrt(np.clip(np.diagonal(P, axis1=-2, axis2=-1), 0.0, None))
     return dataclasses.replace(pos, x=x, std=std, P=P)
 

@@ -21,8 +21,8 @@ from .truth import truth_in_nav_frame, truth_latency, truth_ok
 from .zupt import detect_still
 
 __all__ = [
-    "TRACK_COLUMNS", "TRACK_EXTRA_COLUMNS", "ATTITUDE_DEFAULTS", "ZUPT_GATE_DEFAULT", "track",
-    "evaluate", "nis_verdict", "track_command",
+    "TRACK_COLUMNS", "TRACK_EXTRA_COLUMNS", "ATTITUDE_DEFAULTS", "ZUPT_GATE_DEFAULT",
+    "COMPILED_MIN_SAMPLES", "compiled_for", "track", "evaluate", "nis_verdict", "track_command",
 ]  # fmt: skip
 
 
@@ -48,10 +48,29 @@ ATTITUDE_DEFAULTS = {"accel_bias0_std": 0.5}
 ZUPT_GATE_DEFAULT = 16.27
 
 
+#: The shortest record whose tracker runs compiled (numba), causal and with ``smooth``; a
+#: shorter one runs the Python reference loops (the step functions the chapter teaches) and
+#: never imports numba. numba's fixed cost (importing it, loading its cached code: about
+#: 0.35-0.7 s, whatever the length) buys a compiled loop of ~20 µs a sample instead of the
+#: Python loops' ~180 µs causal, ~270 µs smoothed (attitude EKF, Wiener position with ZUPTs,
+#: and the two smoothers); the crossover is where the two engines take the same time.
+#: Measured by benchmarks/run.py (``track-engine-crossover``): in each of 5 fresh processes
+#: (both engines under the same load), the Python :func:`track` of the 3,352-sample MPU9150
+#: path 1 record, and the first compiled :func:`track` of its first 200 samples minus the
+#: second (numba's fixed cost); crossover = fixed cost / (Python − compiled time per sample),
+#: the median of the 5.
+COMPILED_MIN_SAMPLES = {"causal": 4_400, "smooth": 2_500}
+
+
+def compiled_for(n: int, smooth: bool = False) -> bool:
+    """Whether :func:`track` runs an ``n``-sample record compiled (:data:`COMPILED_MIN_SAMPLES`)."""
+    return n >= COMPILED_MIN_SAMPLES["smooth" if smooth else "causal"]
+
+
 def track(
     df, *, zupt="auto", zupt_threshold: float = 3.0, zupt_gate: float | None = ZUPT_GATE_DEFAULT,
     smooth: bool = False, mag: bool = False, calibration=None, attitude_options=None,
-    leak_options=None, position_options=None,
+    leak_options=None, position_options=None, compiled=None,
 ):  # fmt: skip
     """The chapter's tracker on a log: attitude EKF, gravity removal, Wiener position + ZUPTs.
 
@@ -77,6 +96,12 @@ def track(
     attitude_options, leak_options, position_options : dict, optional
         Passed to :func:`imulib.attitude.attitude_ekf`, :func:`leaked_gravity_std`,
         :func:`wiener_position`.
+    compiled : bool, optional
+        Run the filters' and smoothers' loops compiled (numba) or as the Python reference
+        loops (the two agree to rounding, tests/test_attitude_compiled.py); None (the
+        default): by the record's length (:func:`compiled_for`), whichever is faster in a
+        fresh process. A caller that tracks many records in one process pays numba's fixed
+        cost once and passes True.
 
     Returns
     -------
@@ -109,17 +134,18 @@ def track(
         w, f, _ = calibration.apply(w, f)
         if m is not None:
             m = m @ calibration.mounting.T
-    att = attitude_ekf(t, w, f, m, keep_prior=smooth, **options)
+    compiled = compiled_for(t.size, smooth) if compiled is None else bool(compiled)
+    att = attitude_ekf(t, w, f, m, keep_prior=smooth, compiled=compiled, **options)
     if smooth:
-        att = smooth_attitude(att)
+        att = smooth_attitude(att, compiled=compiled)
     still = detect_still(t, w, f, threshold=zupt_threshold) if zupt in ("auto", True) else None
     leak = leaked_gravity_std(att, **(leak_options or {}))
     pos = wiener_position(
         t, nav_acceleration(att, f), leak_std=leak, still=still, zupt_gate=zupt_gate,
-        keep_prior=smooth, **(position_options or {}),
+        keep_prior=smooth, compiled=compiled, **(position_options or {}),
     )  # fmt: skip
     if smooth:
-        pos = smooth_position(pos)
+        pos = smooth_position(pos, compiled=compiled)
     R = quaternion.matrix(att.q)
     heading = np.unwrap(np.arctan2(R[:, 1, 0], R[:, 0, 0]))
     n = t.size

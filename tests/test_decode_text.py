@@ -107,6 +107,21 @@ def test_write_table_is_repr_byte_for_byte(tmp_path):
     assert np.array_equal(back.to_numpy(), frame.to_numpy(), equal_nan=True)
 
 
+def test_write_table_writes_integer_columns_as_pandas_does(tmp_path):
+    # imulib track's 0/1 flags (int8) beside its floats: str of each integer, as to_csv
+    rng = np.random.default_rng(23)
+    n = _CSV_ROWS + 99
+    frame = _frame_of_every_kind(n)[["t_s", "normal", "gaps"]]
+    frame["flag"] = (rng.random(n) < 0.3).astype(np.int8)
+    frame["count"] = rng.integers(-(2**40), 2**40, n)
+    frame["small"] = rng.integers(0, 300, n).astype(np.uint16)
+    write_table(frame, tmp_path / "a.csv")
+    write_table_repr(frame, tmp_path / "b.csv")
+    frame.to_csv(tmp_path / "c.csv", index=False)
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "c.csv").read_bytes()
+
+
 @pytest.mark.parametrize("places", range(10))
 def test_decimals_are_written_as_repr(tmp_path, places):
     # k / 10**d, |k| < 1e15: the decimal itself is the shortest repr (15 digits survive a

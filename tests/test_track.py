@@ -177,11 +177,8 @@ def test_track_missing_gyro_columns_is_an_error(tmp_path):
     assert r.returncode == 1 and "gx_rads" in r.stderr
 
 
-def test_track_imports_only_what_its_run_uses(tmp_path):
-    # a plain run (no --calibration/--noise-from/--write-calibration, no --json) loads neither
-    # track_inputs (SciPy's linalg.polar and rotations) nor SciPy's rotations for the
-    # best-shift diagnostic; numba only once a filter runs. A fresh process: issue 23's
-    # "don't import what a run does not need".
+def _modules_after_track(tmp_path, names, *options, file="robot-mpu9150-path1"):
+    """Which of ``names`` a fresh ``imulib track`` process on ``file`` has imported."""
     import subprocess
     import sys
 
@@ -191,13 +188,82 @@ def test_track_imports_only_what_its_run_uses(tmp_path):
         "try:\n"
         "    cli.main(sys.argv[1:])\n"
         "finally:\n"
-        "    names = ('imulib.track_inputs', 'scipy.spatial', 'numba')\n"
-        "    print(*[n in sys.modules for n in names])\n"
+        f"    print(*[n in sys.modules for n in {tuple(names)!r}])\n"
     )
-    argv = ["track", str(datasets.path("robot-mpu9150-path1")), "--format", "robot-mat",
-            "--sensor", "MPU9150", "--csv", str(tmp_path / "o.csv"), "--quiet"]  # fmt: skip
+    argv = ["track", str(datasets.path(file)), "--format", "robot-mat", "--sensor",
+            file.split("-")[1].upper(), "--csv", str(tmp_path / "o.csv"), "--force",
+            "--quiet", *options]  # fmt: skip
     r = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True)
-    assert r.stdout.split() == ["False", "False", "True"], r.stderr
+    assert r.returncode == 0, r.stderr
+    return dict(zip(names, (w == "True" for w in r.stdout.split()), strict=True))
+
+
+def test_track_imports_only_what_its_run_uses(tmp_path):
+    # a plain run (no --calibration/--noise-from/--write-calibration, no --json) loads neither
+    # track_inputs (SciPy's linalg.polar and rotations) nor SciPy's rotations for the
+    # best-shift diagnostic, nor SciPy's linalg (imulib.kalman's Riccati and Schur code); and
+    # on a record shorter than the crossover (3,352 samples) not numba: the Python loops run.
+    # A fresh process: issue 23's "don't import what a run does not need".
+    from imulib.tracking import COMPILED_MIN_SAMPLES
+
+    assert COMPILED_MIN_SAMPLES["causal"] > 3352
+    names = ("imulib.track_inputs", "scipy.spatial", "scipy.linalg", "numba")
+    assert _modules_after_track(tmp_path, names) == dict.fromkeys(names, False)
+
+
+def test_track_runs_compiled_from_the_crossover_on(tmp_path):
+    # the 5,861-sample MPU9150 path 3 is past both crossovers: numba runs, causal and smoothed
+    from imulib.tracking import COMPILED_MIN_SAMPLES
+
+    assert max(COMPILED_MIN_SAMPLES.values()) < 5861
+    for options in ((), ("--smooth",)):
+        loaded = _modules_after_track(tmp_path, ("numba",), *options, file="robot-mpu9150-path3")
+        assert loaded == {"numba": True}
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_track_chooses_its_engine_by_the_record_length(monkeypatch, smooth):
+    # compiled=None: the Python reference loops below COMPILED_MIN_SAMPLES, compiled from it on;
+    # every loop of a run on the same engine (numba's fixed cost is paid once for all)
+    from imulib import tracking
+
+    engines = {}
+    for name in ("attitude_ekf", "smooth_attitude", "wiener_position", "smooth_position"):
+        real = getattr(tracking, name)
+
+        def spy(*args, _real=real, _name=name, **kwargs):
+            engines[_name] = kwargs["compiled"]
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(tracking, name, spy)
+    df = imulib.read_log(datasets.path("robot-mpu9150-path4"), "robot-mat", sensor="MPU9150")
+    n, key = len(df), "smooth" if smooth else "causal"  # 2,534 samples
+    for threshold, compiled in ((n + 1, False), (n, True)):
+        monkeypatch.setitem(tracking.COMPILED_MIN_SAMPLES, key, threshold)
+        assert tracking.compiled_for(n, smooth) is compiled
+        engines.clear()
+        tracking.track(df, smooth=smooth)
+        loops = 4 if smooth else 2
+        assert len(engines) == loops and set(engines.values()) == {compiled}
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_both_engines_write_the_same_track_csv(tmp_path, smooth):
+    # The Python loops and the compiled ones agree to rounding (2.0e-13 of a column's largest
+    # value measured, z_m; the flags exactly), so the CSV does not depend on the engine the
+    # record length chose beyond the last digits. Tolerance: 1e-12 of each column's largest |x|.
+    from imulib import tracking
+
+    df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+    python = tracking.track(df, smooth=smooth, compiled=False)[0]
+    compiled = tracking.track(df, smooth=smooth, compiled=True)[0]
+    assert list(python.columns) == list(compiled.columns)
+    for c in python.columns:
+        a, b = python[c].to_numpy(), compiled[c].to_numpy()
+        if c in TRACK_EXTRA_COLUMNS[8:]:  # the 0/1 flags
+            assert np.array_equal(a, b), c
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=c)
 
 
 def test_track_command_without_the_best_shift_keeps_its_headline():

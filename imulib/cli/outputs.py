@@ -101,15 +101,17 @@ _CSV_ROWS = 1 << 14  # rows formatted at a time by write_table (about 2.5 MB of 
 def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> None:
     """Write ``frame`` as one of ``outputs``; floats as their shortest exact repr (they read
     back bit for bit: no %.9g, which made 100 timestamps after 11.6 days of uptime 11)."""
-    if kwargs == {"index": False} and all(d == np.float64 for d in frame.dtypes):
+    plain = all(d == np.float64 or isinstance(d, np.dtype) and d.kind in "iu" for d in frame.dtypes)
+    if kwargs == {"index": False} and plain:  # NumPy integers, not pandas' nullable ones
         write(outputs, path, lambda tmp: write_table(frame, tmp))
     else:
         write(outputs, path, lambda tmp: frame.to_csv(tmp, **kwargs))
 
 
 def write_table(frame: pd.DataFrame, path: Path) -> None:
-    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same bytes as
-    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory.
+    """A table of float64 and integer columns as CSV, ``_CSV_ROWS`` rows at a time: the same
+    bytes as ``to_csv(index=False)`` (repr of each float, "" for NaN, str of each integer) in
+    bounded memory.
 
     The text is assembled by NumPy, not by a Python call per value: each column of a block of
     rows becomes a matrix of characters, one row per value, padded with NUL bytes
@@ -171,6 +173,9 @@ def _column_text(values: np.ndarray, counts: _Counts) -> np.ndarray:
     take few distinct values in a block of rows: each distinct bit pattern is formatted once
     (so -0.0 and 0.0 stay apart). Anything else: one repr per value.
     """
+    if values.dtype.kind in "iu":  # flags, counts: str of each distinct integer
+        distinct, index = np.unique(values, return_inverse=True)
+        return _table(list(map(str, distinct.tolist())))[index]
     places = _decimal_places(values)
     if places is not None:
         return _decimal_text(values, places)

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 
 from imulib.models import StateSpaceModel
 from imulib.threads import share
@@ -236,6 +235,8 @@ class LinearRecursion:
             ]
             schur = None
             if len(comp) > 1:
+                import scipy.linalg  # lazy: only a component of several states needs SciPy
+
                 T, Z = scipy.linalg.schur(A[np.ix_(comp, comp)], output="complex")
                 schur = (T, Z, Z.conj().T)
             self.components.append((comp, outside, schur))

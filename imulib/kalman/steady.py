@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from imulib.models import StateSpaceModel, observability
 
@@ -116,6 +115,8 @@ def steady_state(model: StateSpaceModel) -> SteadyState:
     Ho = H @ To
     Qoo, Quo = To.T @ Q @ To, Tu.T @ Q @ To
     Qoo = 0.5 * (Qoo + Qoo.T)
+    import scipy.linalg  # lazy: importing imulib.kalman (every filter's core) must not load it
+
     try:
         P_oo = scipy.linalg.solve_discrete_are(Foo.T, Ho.T, Qoo, R)
     except (np.linalg.LinAlgError, ValueError) as error:
