@@ -185,16 +185,18 @@ WHY_MISSED = {
         "stream, noise sums 2.6 ns per cluster (m = 1 costs as much as 4 τ of squares)."
     ),
     "track-command": (
-        "Profile (in-process, numba cache warm, 2 cores at load 2-5, so about twice an idle "
-        "machine): numpy 0.15 s, pandas 0.26 s (read_log's DataFrame), scipy.io 0.19 s (the "
-        ".mat reader), scipy.linalg 0.13 s (imported by imulib.kalman's exact and steady, "
-        "which every import of imulib.kalman.core loads), numba's import 0.25-0.43 s and its "
-        "first call 0.3-0.5 s (loading its registries and the cached machine code), the run "
-        "itself 0.2 s (the two compiled filters 0.03 s, the CSV 0.18 s). The filters cost "
-        "almost nothing now; what is left is start-up: numba's own fixed cost is what the "
-        "Python loops over the step functions cost on 3,000 samples (0.45 s + 0.25 s), so at "
-        "this record length the compiled filters pay only with records several times longer. "
-        "Cutting further: imulib.kalman importing scipy.linalg where exact/steady use it."
+        "Profile of the default run (stage times in a fresh process, 2 cores at load 2): "
+        "NumPy 0.15 s, pandas and imulib.cli's modules 0.30 s (read_log's DataFrame), reading "
+        "the .mat 0.15 s (of it scipy.io's import 0.10 s: SciPy's array-API layer imports "
+        "numpy.f2py and numpy.testing), imulib.tracking's modules 0.05 s (scipy.linalg no "
+        "longer: imulib.kalman imports it where its Riccati and Schur code runs), the filters "
+        "0.57 s, the CSV 0.065 s (the NumPy writer, 0.11 s by pandas); interpreter start and "
+        "exit the rest. On this 3,352-sample record the Python reference loops run (EKF 0.40 s, "
+        "Wiener with ZUPTs 0.19 s): numba's fixed cost, importing it and loading the cached code "
+        "(0.66-0.75 s), is more (track-engine-crossover-causal: 4,372 samples). The imports and "
+        "the reading alone take about 0.7 s, which leaves 0.3 s for the filters, half of what "
+        "either engine needs here: only fewer imports (pandas or SciPy out of the track path) "
+        "or Python loops twice as fast could meet it."
     ),
 }
 

@@ -331,6 +331,7 @@ def smooth_position(pos: PositionResult, *, compiled: bool = True) -> PositionRe
 
     Each axis's [p, v, a, ℓ] given the whole record (:func:`imulib.smoothing.rts_smooth`):
     between two stops the position σ now shrinks towards the second stop as well.
+    ``compiled``: the backward pass compiled or the Python reference loop (as ``rts_smooth``).
     """
     from .smoothing import rts_smooth
 

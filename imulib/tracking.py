@@ -50,16 +50,18 @@ ZUPT_GATE_DEFAULT = 16.27
 
 #: The shortest record whose tracker runs compiled (numba), causal and with ``smooth``; a
 #: shorter one runs the Python reference loops (the step functions the chapter teaches) and
-#: never imports numba. numba's fixed cost (importing it, loading its cached code: about
-#: 0.35-0.7 s, whatever the length) buys a compiled loop of ~20 µs a sample instead of the
-#: Python loops' ~180 µs causal, ~270 µs smoothed (attitude EKF, Wiener position with ZUPTs,
-#: and the two smoothers); the crossover is where the two engines take the same time.
-#: Measured by benchmarks/run.py (``track-engine-crossover``): in each of 5 fresh processes
-#: (both engines under the same load), the Python :func:`track` of the 3,352-sample MPU9150
-#: path 1 record, and the first compiled :func:`track` of its first 200 samples minus the
-#: second (numba's fixed cost); crossover = fixed cost / (Python − compiled time per sample),
-#: the median of the 5.
-COMPILED_MIN_SAMPLES = {"causal": 4_400, "smooth": 2_500}
+#: never imports numba. numba's fixed cost (importing it and loading its cached code: 0.66-0.75
+#: s whatever the length, measured at load 2 on the project's 2 cores) buys a :func:`track` of
+#: 13 µs a sample causal, 29 µs smoothed, instead of the Python loops' 185 µs and 257 µs (the
+#: attitude EKF, the Wiener position filter with its ZUPTs, and with ``smooth`` the two RTS
+#: smoothers); the crossover is the length at which both engines take the same time.
+#: Measured by benchmarks/run.py (``track-engine-crossover-*``, :func:`track_crossover` there):
+#: in each of 5 fresh processes (both engines under the same load), the Python :func:`track`
+#: of the 3,352-sample MPU9150 path 1 record, numba's fixed cost (the first compiled
+#: :func:`track` of its first 200 samples minus a later one) and the compiled :func:`track`;
+#: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5: 4,372
+#: samples causal (3,923-4,739), 2,889 smoothed (2,672-2,935).
+COMPILED_MIN_SAMPLES = {"causal": 4_400, "smooth": 2_900}
 
 
 def compiled_for(n: int, smooth: bool = False) -> bool:
