@@ -12,7 +12,9 @@ future work, 100 Hz × 30 days = 259,200,000 samples of raw int16 counts on disk
   RSS is the reported memory; reference: the in-memory :func:`imulib.allan.adev` of the same
   record as float64 (allantools would need several copies of 2 GB).
 
-* ``track-causal-ekf`` / ``track-command``: issue 23's speed goals (:func:`track_cases`).
+* ``track-causal-ekf`` / ``track-command``: issue 23's speed goals (:func:`track_cases`);
+  ``track-engine-crossover-*``: where ``imulib track``'s Python loops cost what numba's fixed
+  cost does (:func:`track_crossover`, :data:`imulib.tracking.COMPILED_MIN_SAMPLES`).
 * ``decode-pololu-2M`` / ``allan-pololu-2M``: ``imulib decode`` and ``imulib allan`` on a
   2,000,000-line Pololu ``Serial`` log (102 MB, generated once into ``benchmarks/``, not
   committed), each in a child process whose peak RSS is the reported memory (issue 14: bounded
@@ -183,16 +185,18 @@ WHY_MISSED = {
         "stream, noise sums 2.6 ns per cluster (m = 1 costs as much as 4 τ of squares)."
     ),
     "track-command": (
-        "Profile (in-process, numba cache warm, 2 cores at load 2-5, so about twice an idle "
-        "machine): numpy 0.15 s, pandas 0.26 s (read_log's DataFrame), scipy.io 0.19 s (the "
-        ".mat reader), scipy.linalg 0.13 s (imported by imulib.kalman's exact and steady, "
-        "which every import of imulib.kalman.core loads), numba's import 0.25-0.43 s and its "
-        "first call 0.3-0.5 s (loading its registries and the cached machine code), the run "
-        "itself 0.2 s (the two compiled filters 0.03 s, the CSV 0.18 s). The filters cost "
-        "almost nothing now; what is left is start-up: numba's own fixed cost is what the "
-        "Python loops over the step functions cost on 3,000 samples (0.45 s + 0.25 s), so at "
-        "this record length the compiled filters pay only with records several times longer. "
-        "Cutting further: imulib.kalman importing scipy.linalg where exact/steady use it."
+        "Profile of the default run (stage times in a fresh process, 2 cores at load 2): "
+        "NumPy 0.15 s, pandas and imulib.cli's modules 0.30 s (read_log's DataFrame), reading "
+        "the .mat 0.15 s (of it scipy.io's import 0.10 s: SciPy's array-API layer imports "
+        "numpy.f2py and numpy.testing), imulib.tracking's modules 0.05 s (scipy.linalg no "
+        "longer: imulib.kalman imports it where its Riccati and Schur code runs), the filters "
+        "0.57 s, the CSV 0.065 s (the NumPy writer, 0.11 s by pandas); interpreter start and "
+        "exit the rest. On this 3,352-sample record the Python reference loops run (EKF 0.40 s, "
+        "Wiener with ZUPTs 0.19 s): numba's fixed cost, importing it and loading the cached code "
+        "(0.66-0.75 s), is more (track-engine-crossover-causal: 4,372 samples). The imports and "
+        "the reading alone take about 0.7 s, which leaves 0.3 s for the filters, half of what "
+        "either engine needs here: only fewer imports (pandas or SciPy out of the track path) "
+        "or Python loops twice as fast could meet it."
     ),
 }
 
@@ -728,7 +732,52 @@ def track_cases():
     out.unlink()
     rows.append(row("track-command", t.size, min(times), 1.0, 0.0,
                     "goal: 1 s, imports included; numba cache warm", cold_s=cold))  # fmt: skip
-    return rows
+    return rows + [track_crossover(smooth) for smooth in (False, True)]
+
+
+_CROSSOVER = """
+import sys, time
+import imulib
+from imulib import datasets, tracking
+smooth = sys.argv[1] == "smooth"
+df = imulib.read_log(datasets.path("robot-mpu9150-path1"), "robot-mat", sensor="MPU9150")
+head = df.iloc[:200].reset_index(drop=True)
+def clock(data, compiled):
+    t0 = time.perf_counter()
+    tracking.track(data, smooth=smooth, compiled=compiled)
+    return time.perf_counter() - t0
+clock(head, False)  # the Python path's own first-call costs
+python = min(clock(df, False) for _ in range(3))
+assert "numba" not in sys.modules
+fixed = clock(head, True) - min(clock(head, True) for _ in range(3))
+print(len(df), python, fixed, min(clock(df, True) for _ in range(3)))
+"""
+
+
+def track_crossover(smooth, repeat=5):
+    """``track-engine-crossover-{causal,smooth}``: the record length from which
+    :func:`imulib.tracking.track` is faster compiled, as :data:`imulib.tracking.
+    COMPILED_MIN_SAMPLES` says it was measured: in each of ``repeat`` fresh processes (both
+    engines under the same load) the Python ``track()`` of MPU9150 path 1 (3,352 samples),
+    numba's fixed cost (the first compiled ``track()`` of 200 samples, importing numba and
+    loading its cached code, minus a later one) and the compiled ``track()``; crossover =
+    fixed / (Python − compiled per sample), the median. seconds: the Python track(),
+    reference: numba's fixed cost + the compiled track() (ratio > 1: Python faster here)."""
+    mode = "smooth" if smooth else "causal"
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", _CROSSOVER, mode], check=True,
+                             capture_output=True, text=True).stdout  # fmt: skip
+        n, python, fixed, compiled = (float(v) for v in out.split())
+        runs.append((fixed / ((python - compiled) / n), python, fixed, compiled))
+    crossover, python, fixed, compiled = sorted(runs)[repeat // 2]
+    from imulib.tracking import COMPILED_MIN_SAMPLES
+
+    return row(f"track-engine-crossover-{mode}", int(n), python, fixed + compiled, 0.0,
+               f"numba import + cache load + compiled track(); crossover {crossover:,.0f} "
+               f"samples (COMPILED_MIN_SAMPLES {COMPILED_MIN_SAMPLES[mode]:,})",
+               crossover_samples=crossover, numba_fixed_s=fixed, compiled_s=compiled,
+               crossovers=sorted(r[0] for r in runs))  # fmt: skip
 
 
 def markdown_table(results) -> str:

@@ -111,7 +111,7 @@ def main(out_path):
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
-                attitude_options=held_out.settings(gn, an, gate),
+                attitude_options=held_out.settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             pairs[mode] += ev["position_nees"]
@@ -169,10 +169,10 @@ def heading(records, cal, chosen):
         mag_cal, source = _mag_calibration(records, key)
         board_cal = dataclasses.replace(cal[key], mag=mag_cal.to_dict())
         w, f, m = board_cal.apply(*(d[list(c)].to_numpy() for c in columns_used))
-        without = tracking.track(d, calibration=cal[key], attitude_options=options)[1]
+        without = tracking.track(d, calibration=cal[key], attitude_options=options, compiled=True)[1]
         scores[key] = {
             s: _attitude_rms(d, tracking.track(
-                d, calibration=board_cal, mag=True,
+                d, calibration=board_cal, mag=True, compiled=True,
                 attitude_options=options | {"mag_heading_std": np.radians(s)},
             )[1].q)
             for s in MAG_GRID_DEG
@@ -217,7 +217,7 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
         for s in grid:
             out, att, _, _ = tracking.track(
                 d, calibration=cal[key], leak_options={"scale_std": s},
-                attitude_options=held_out.settings(gn, an, gate),
+                attitude_options=held_out.settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
             nees[key][s] = ev["position_nees"][2]
