@@ -169,9 +169,9 @@ def heading(records, cal, chosen):
         mag_cal, source = _mag_calibration(records, key)
         board_cal = dataclasses.replace(cal[key], mag=mag_cal.to_dict())
         w, f, m = board_cal.apply(*(d[list(c)].to_numpy() for c in columns_used))
-        without = tracking.track(
-            d, calibration=cal[key], attitude_options=options, compiled=True
-        )[1]
+        without = tracking.track(d, calibration=cal[key], attitude_options=options, compiled=True)[
+            1
+        ]
         scores[key] = {
             s: _attitude_rms(d, tracking.track(
                 d, calibration=board_cal, mag=True, compiled=True,
