@@ -149,6 +149,31 @@ def test_each_library_holds_a_static_tilt(name):
     )
 
 
+@pytest.mark.parametrize(
+    ("name", "heading_deg"), [("Madgwick", 40), ("Mahony", 130), ("Fusion", 40)]
+)
+def test_each_marg_library_holds_the_fields_heading(name, heading_deg):
+    # At rest, tilted 10° and turned 40° from magnetic north, in a constant field (63° dip).
+    # Without the field a filter keeps heading 0; with it, a MARG filter must hold the field's
+    # heading in its own frame (north on x for Madgwick and Fusion: ±40°; on y for Mahony:
+    # 40° + 90°) and the tilt, over the last 10 s of a minute.
+    pytest.importorskip("ahrs")
+    pytest.importorskip("imufusion")
+    df, q_tilt = _static_record(tilt_deg=10.0, seconds=60.0)
+    q_true = attitude.quat_multiply(_rot([0, 0, 1], np.radians(40.0)), q_tilt)
+    R_true = attitude.quat_to_matrix(q_true)
+    t = df["t_s"].to_numpy()
+    w = RNG.normal(scale=1e-4, size=(len(t), 3))  # ahrs skips a sample whose rate is exactly 0
+    f = np.tile(R_true.T @ np.array([0.0, 0.0, G]), (len(t), 1))
+    m = np.tile(R_true.T @ np.array([20.0, 0.0, -40.0]), (len(t), 1))  # µT; all normalise it
+    q = rm.run_library(name, t, w, f, mag=m)
+    tail = slice(len(t) - len(t) // 6, None)  # the last 10 s
+    up = rm.up_error_deg(q[tail], np.tile(q_true, (len(t) // 6, 1)), slice(None))
+    R = attitude.quat_to_matrix(q[tail])
+    heading = np.degrees(np.arctan2(R[:, 1, 0], R[:, 0, 0]))
+    assert up.max() < 0.5 and np.abs(np.abs(heading) - heading_deg).max() < 1.0
+
+
 def test_summary_counts_files_and_names_the_largest_shortfall():
     side = pd.DataFrame(
         {"imulib RMS": [1.0, 2.0], **{f"{lib} RMS": [1.5, 1.8] for lib in rm.LIBRARIES}},

@@ -179,6 +179,19 @@ def band_shares(pos, p_true, ok):
     )
 
 
+#: The navigation axis along which each ahrs MARG filter's reference field points north:
+#: Madgwick's b = [b_x, 0, b_z] (Madgwick 2010, eq. 46), Mahony's [0, b_h, b_z] (ahrs 0.4, ENU).
+_MARG_NORTH_AXIS = {"Madgwick": 0, "Mahony": 1}
+
+
+def _facing_field(q, mag, north_axis: int):
+    """``q`` (sensor → navigation) turned about navigation z so that the horizontal part of the
+    field ``mag`` (sensor axes) points along navigation axis ``north_axis`` (0: x, 1: y)."""
+    m = attitude.quat_to_matrix(q) @ np.asarray(mag, float)
+    yaw = north_axis * np.pi / 2 - np.arctan2(m[1], m[0])
+    return attitude.quat_multiply(attitude.quat_exp([0.0, 0.0, yaw]), q)
+
+
 def run_library(name: str, t, w, f, rejection_deg: float = 10.0, mag=None) -> np.ndarray:
     """One of :data:`LIBRARIES` on a record, with its defaults and per-sample time steps.
 
@@ -196,7 +209,9 @@ def run_library(name: str, t, w, f, rejection_deg: float = 10.0, mag=None) -> np
     mag : (N, 3) array_like, optional
         Calibrated magnetic field in the same axes as ``w`` and ``f`` (any unit: every library
         normalises it): the MARG variants, Fusion's ``update``, Madgwick's and Mahony's
-        ``updateMARG`` (the ahrs EKF is run without it).
+        ``updateMARG`` (the ahrs EKF is run without it). Madgwick and Mahony then start on the
+        field's heading (their reference's north, :data:`_MARG_NORTH_AXIS`), as they would
+        from a first accelerometer + magnetometer reading; Fusion finds it in its start-up.
 
     Returns
     -------
@@ -244,6 +259,8 @@ def run_library(name: str, t, w, f, rejection_deg: float = 10.0, mag=None) -> np
         return out
     flt = {"Madgwick": Madgwick(), "Mahony": Mahony()}[name]
     q = attitude.quat_from_accel(f[:10].mean(axis=0))
+    if mag is not None:  # start on the field's heading, as the library's reference has it
+        q = _facing_field(q, np.mean(mag[:10], axis=0), north_axis=_MARG_NORTH_AXIS[name])
     for k in range(t.size):
         if mag is None:
             out[k] = q = flt.updateIMU(q, w[k], f[k], dt=dt[k])
