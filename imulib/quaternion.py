@@ -142,8 +142,8 @@ def slerp(t_knots, q_knots, t_query) -> np.ndarray:
     Between the knots k and k+1 the rotation turns at a constant rate about one axis, the
     shorter way round: q(t) = q_k ⊗ Exp(τ Log(q_k* ⊗ q_{k+1})), τ = (t − t_k)/(t_{k+1} − t_k)
     (Sola 2017, eq. 229; what SciPy's ``Slerp`` computes, with arrays instead of ``Rotation``
-    objects, about 20× faster on a few thousand samples). Query times outside the knots are an
-    error, as for SciPy; clip them first where the ends should be held.
+    objects, whose product alone takes ~5 ms on 3,000 samples in SciPy 1.17). Query times
+    outside the knots are an error, as for SciPy; clip them first where the ends should be held.
 
     Parameters
     ----------

@@ -119,7 +119,7 @@ class TiltScorer:
         return float(self.shifts_s[i]), float(rms[i])
 
 
-#: Clock shifts scored together by :class:`TiltScorer` (memory: 16 × N × 4 floats).
+#: Clock shifts scored together by :class:`TiltScorer` (its temporaries: 16 × N quaternions).
 _SHIFTS_AT_ONCE = 16
 #: Largest truth "up" table a :class:`TiltScorer` keeps between calls, bytes.
 _KEEP_BYTES = 64 * 2**20
