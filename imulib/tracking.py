@@ -51,7 +51,7 @@ TRACK_EXTRA_COLUMNS = (
 #: the 14 robot recordings (the geometric mean over all 14: 6.31°, 5.26°, 4.22°, 4.10°; without
 #: the magnetometer 4.21°). Next to the robot the field is disturbed for seconds at a time, so
 #: the samples' errors are far from independent: 5° a sample at ~100 Hz would claim 0.5° a
-#: second, and it makes the 3-D error grow on every file.
+#: second, and it makes the 3-D error grow on 13 of the 14 files.
 MAG_HEADING_STD_DEG = 300.0
 ATTITUDE_DEFAULTS = {"accel_bias0_std": 0.5, "mag_heading_std": math.radians(MAG_HEADING_STD_DEG)}
 #: χ²(3) 99.9 % quantile: the velocity-innovation gate on a still sample's ZUPT (3 axes).
