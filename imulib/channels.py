@@ -239,7 +239,9 @@ def channel_problems(df, columns=None, *, rate_hz=None, line=None) -> list[str]:
     attrs = df.attrs
     names = [c for c in df.columns if c != "t_s"] if columns is None else list(columns)
     rate = rate_hz if rate_hz is not None else attrs.get("rate_hz")
-    lines = np.asarray(line if line is not None else attrs.get("line", np.arange(len(df)) + 2))
+    if line is None:  # (not attrs.get("line", default): that default is 8 bytes a row)
+        line = attrs["line"] if "line" in attrs else np.arange(len(df)) + 2
+    lines = np.asarray(line)
     check = ChannelCheck(names, attrs.get("sensors"), len(df))
     values = [np.asarray(df[name], dtype=np.float64) for name in names]  # (no copy of float64)
     for start in range(0, len(df), BLOCK_ROWS):

@@ -245,12 +245,12 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
     keep = pololu_log(tmp_path / "keep.log", [(1, 2, 16384)] * 5)
     out = tmp_path / "o.csv"
 
-    def interrupted(frame, path):
-        with open(path, "w") as fh:
-            fh.write("t_s,ax")  # half a file, then the run dies
+    def interrupted(table, columns):
+        table.fh.write(b"0.0,1")  # half a file, then the run dies
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(outputs, "write_table", interrupted)
+    # the CSV writer of every table, also of a streamed decode (issue 27)
+    monkeypatch.setattr(outputs.TableWriter, "write", interrupted)
     # issue 25: an interrupt is one line and the conventional status 128 + SIGINT, no traceback
     assert (
         cli.main(["decode", str(keep), "--format", "pololu", "--rate", "10", "-o", str(out)]) == 130

@@ -19,7 +19,7 @@ import pandas as pd
 
 from ..channels import channel_problems
 from ..inputs import STDIN, read_table
-from ..logs import FORMATS, _fields_for, read_log
+from ..logs import FORMATS, _fields_for, read_log, stream_log
 from ..sampling import Sampling, check_nominal_rate_hz, describe_sampling
 
 _SENSOR_OPTIONS = ("accel", "gyro", "mag")
@@ -154,11 +154,31 @@ def read_input(path, args, progress_label=None) -> pd.DataFrame:
                 f"{path}: robot-mat needs --sensor (LSM9DS0, MPU6050RM3100, MPU6500RM3100, MPU9150)"
             )
         return read_log(path, fmt, sensor=args.sensor, rate_hz=args.rate, strict=not args.lenient)
+    return read_log(path, fmt, **_log_options(args, columns, progress_label))
+
+
+def _log_options(args, columns, progress_label):
+    """The keyword arguments of read_log / stream_log for a text log."""
     progress = Progress(progress_label, not args.quiet) if progress_label else None
-    return read_log(
-        path, fmt, rate_hz=args.rate, strict=not args.lenient, columns=columns,
-        progress=progress, **_sensor_kwargs(args),
-    )  # fmt: skip
+    return dict(rate_hz=args.rate, strict=not args.lenient, columns=columns, progress=progress,
+                **_sensor_kwargs(args))  # fmt: skip
+
+
+def streams(path, args) -> bool:
+    """Whether :func:`stream_input` can read ``path``: a text log file without timestamps,
+    with ``--rate`` (anything else, and every error, is :func:`read_input`'s)."""
+    if os.fspath(path) == STDIN or args.format in (None, "csv", "robot-mat") or not args.rate:
+        return False
+    input_file(path)
+    fields = _fields_for(args.format, _format_options(args, args.format), True)
+    return not any(f.kind == "time" for f in fields)
+
+
+def stream_input(path, args, sink, progress_label=None) -> dict:
+    """:func:`read_input` of a log that :func:`streams`, its rows handed to ``sink`` a block
+    at a time (:func:`imulib.logs.stream_log`); returns the attrs read_input's frame would have."""
+    columns = _format_options(args, args.format)
+    return stream_log(path, args.format, sink, **_log_options(args, columns, progress_label))
 
 
 def numeric_column(df: pd.DataFrame, name: str, path) -> np.ndarray:
@@ -186,16 +206,21 @@ def sample_times(df: pd.DataFrame, sampling: Sampling) -> np.ndarray:
 
 def report_input(df, args, name=None) -> Sampling:
     """Print what was skipped and the sampling verdict (stderr); return the Sampling."""
+    return report_attrs(df.attrs, args, name)
+
+
+def report_attrs(attrs, args, name=None) -> Sampling:
+    """:func:`report_input` of a record's ``attrs`` (a streamed log's)."""
     prefix = f"imulib: {name}: " if name else "imulib: "
-    skipped = df.attrs.get("skipped", [])
-    sampling = df.attrs["sampling"]
+    skipped = attrs.get("skipped", [])
+    sampling = attrs["sampling"]
     if not args.quiet:
         if skipped:
             lines = ", ".join(str(s["line"]) for s in skipped[:20])
             more = f" (+{len(skipped) - 20} more)" if len(skipped) > 20 else ""
             print(f"{prefix}skipped {len(skipped)} bad line(s): {lines}{more}", file=sys.stderr)
         print(f"{prefix}{sampling.summary()}", file=sys.stderr)
-        for note in df.attrs.get("notes", []):  # what a reader normalised (robot-mat: q)
+        for note in attrs.get("notes", []):  # what a reader normalised (robot-mat: q)
             print(f"{prefix}{note}", file=sys.stderr)
     return sampling
 

@@ -83,12 +83,17 @@ def writing(args):
         raise CliError(f"{target}: could not be moved into place ({e.strerror or e})") from None
 
 
-def write(outputs: Outputs, path: Path, write) -> None:
-    """``write(tmp)`` the content of ``path``; name ``path`` (not the temporary) on failure."""
+def temporary(outputs: Outputs, path: Path) -> Path:
+    """The temporary file of output ``path`` (:meth:`imulib.files.Outputs.path`)."""
     try:
-        tmp = outputs.path(path)
+        return outputs.path(path)
     except OSError as e:
         raise CliError(f"{path}: cannot write there ({e.strerror or e})") from None
+
+
+def write(outputs: Outputs, path: Path, write) -> None:
+    """``write(tmp)`` the content of ``path``; name ``path`` (not the temporary) on failure."""
+    tmp = temporary(outputs, path)
     try:
         write(tmp)
     except OSError as e:  # a full disk, say
@@ -108,25 +113,58 @@ def write_csv(outputs: Outputs, frame: pd.DataFrame, path: Path, **kwargs) -> No
 
 
 def write_table(frame: pd.DataFrame, path: Path) -> None:
-    """A float64 table as CSV, ``_CSV_ROWS`` rows at a time: the same bytes as
-    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory.
+    """A float64 table as CSV (:class:`TableWriter`): the same bytes as
+    ``to_csv(index=False)`` (repr of each float, "" for NaN) in bounded memory."""
+    with TableWriter(path, frame.columns) as table:
+        table.write([frame[c].to_numpy() for c in frame.columns])
+
+
+class TableWriter:
+    """A float64 table written as CSV a block of rows at a time, ``_CSV_ROWS`` rows formatted
+    at once: the same bytes as ``to_csv(index=False)`` of the whole table (repr of each float,
+    "" for NaN), in bounded memory (``imulib decode`` streams a log through it).
 
     The text is assembled by NumPy, not by a Python call per value: each column of a block of
     rows becomes a matrix of characters, one row per value, padded with NUL bytes
     (:func:`_column_text`); the matrices are laid side by side with the separators, and the
     non-NUL bytes in row order are the CSV text. :func:`write_table_repr` (one ``repr`` per
     value, the previous writer) is the reference the tests compare it with byte for byte.
+    With ``target`` (the output, when ``path`` is its temporary file) a failed write is a
+    :class:`CliError` naming it; without, the ``OSError`` is the caller's (:func:`write`).
     """
-    columns = [frame[c].to_numpy() for c in frame.columns]
-    counts = [_Counts() for _ in columns]
-    with open(path, "wb") as fh:
-        fh.write((",".join(map(str, frame.columns)) + "\n").encode("utf-8"))
-        for start in range(0, len(frame), _CSV_ROWS):
+
+    def __init__(self, path: Path, names, target: Path | None = None):
+        self.target = target
+        self.fh, self.counts = None, [_Counts() for _ in names]
+        self.fh = self._failed(open, path, "wb")
+        self._failed(self.fh.write, (",".join(map(str, names)) + "\n").encode("utf-8"))
+
+    def write(self, columns) -> None:
+        """The next rows: one float64 array per column, all of one length."""
+        for start in range(0, len(columns[0]), _CSV_ROWS):
             blocks = [
                 _column_text(col[start : start + _CSV_ROWS], c)
-                for col, c in zip(columns, counts, strict=True)
+                for col, c in zip(columns, self.counts, strict=True)
             ]
-            fh.write(_joined(blocks))
+            self._failed(self.fh.write, _joined(blocks))
+
+    def close(self) -> None:
+        if self.fh is not None:
+            self._failed(self.fh.close)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _failed(self, io, *args):
+        try:
+            return io(*args)
+        except OSError as e:  # a full disk, say
+            if self.target is None:
+                raise
+            raise CliError(f"{self.target}: could not be written ({e.strerror or e})") from None
 
 
 def write_table_repr(frame: pd.DataFrame, path: Path) -> None:

@@ -38,10 +38,17 @@ from ..errors import LogFormatError
 from ..inputs import binary_kind, line_chunks, open_input
 from ..sampling import describe_sampling
 from .formats import FORMATS, _fields_for, _sensor_options
-from .scan import CHUNK_BYTES, _count_lines, _Scan
+from .scan import CHUNK_BYTES, _count_lines, _Scan, _Store
 from .timestamps import _RESOLUTION_S, MICROS_WRAP_US, MILLIS_WRAP_MS, _Timestamps
 
-__all__ = ["LogFormatError", "read_log", "FORMATS", "MILLIS_WRAP_MS", "MICROS_WRAP_US"]
+__all__ = [
+    "LogFormatError",
+    "read_log",
+    "stream_log",
+    "FORMATS",
+    "MILLIS_WRAP_MS",
+    "MICROS_WRAP_US",
+]
 
 
 def read_log(
@@ -166,9 +173,7 @@ def read_log(
         from ..robot_mat import read_robot_mat  # (robot_mat imports the package's helpers)
 
         return read_robot_mat(path, strict=strict, rate_hz=rate_hz, **sensor_options)
-    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
-    sensors = _sensor_options(sensor_options)
+    sensors = _checked_options(rate_hz, sensor_options)
     path = os.fspath(path)
     scan, value_fields = _scan_file(
         path, format, columns, delimiter, comment, skip_rows, strict, progress, sensors,
@@ -199,15 +204,126 @@ def read_log(
     else:
         t_s, timing = slots, {"resolution_s": 0.0, "wraps": [], "breaks": []}
         t_s /= rate_hz  # in place: the slots become the times
+    sampling = _sampling(path, t_s, rate_hz, line_numbers, time_field is not None, timing)
+    df = pd.DataFrame({"t_s": t_s, **data}, copy=False)  # no second copy of a large log
+    df.attrs.update(_attrs(path, format, line_numbers, skipped, sampling, sensors))
+    return df
+
+
+def stream_log(
+    path,
+    format: str,
+    sink,
+    *,
+    rate_hz: float,
+    strict: bool = True,
+    columns=None,
+    delimiter: str | None = None,
+    comment: str | None = "#",
+    skip_rows: int = 0,
+    ahrs_analog: bool | None = None,
+    ahrs_accel_shift: int = 4,
+    progress=None,
+    **sensor_options,
+) -> dict:
+    """:func:`read_log` of a log without timestamps, its rows handed on a block at a time
+    instead of kept: ``imulib decode`` writes them as they come, so its memory is the time and
+    line columns (12 bytes a row: what the sampling report needs) plus one block.
+
+    The arguments, checks, errors and lenient accounting are :func:`read_log`'s (a strict
+    error can come after blocks were handed on: the caller discards what it wrote).
+    ``sink.begin(names, capacity, sensors)`` is called once the columns are known (``t_s``
+    and the SI columns, an upper bound of the number of rows, ``attrs["sensors"]``), then
+    ``sink.write(t_s, values)`` for every block of rows in order (``t_s`` and one array per
+    SI column, of one length, reused after the call).
+
+    Returns
+    -------
+    dict
+        What :func:`read_log` puts in ``df.attrs`` (``line``: every row's source line).
+
+    Raises
+    ------
+    ValueError
+        Besides :func:`read_log`'s: a format (or ``columns``) with a time column, whose
+        checks need the whole record (use :func:`read_log`).
+    """
+    if format not in FORMATS or format == "robot-mat":
+        raise ValueError(f"stream_log reads the text formats, not {format!r}")
+    sensors = _checked_options(rate_hz, sensor_options)
+    if rate_hz is None:
+        raise ValueError(f"{path}: stream_log needs rate_hz= (a log without timestamps)")
+    path = os.fspath(path)
+    rows = []
+
+    def start(value_fields, capacity):
+        if any(f.kind == "time" for f in value_fields):
+            raise ValueError(f"{path}: a log with timestamps is checked whole: use read_log")
+        sink.begin(["t_s", *(f.out for f in value_fields)], capacity, _sensor_names(sensors))
+        rows.append(_Rows(sink, rate_hz, capacity))
+        return rows[0]
+
+    scan, _ = _scan_file(
+        path, format, columns, delimiter, comment, skip_rows, strict, progress, sensors,
+        ahrs_analog, ahrs_accel_shift, start,
+    )  # fmt: skip
+    line_numbers, t_s = rows[0].finish()
+    skipped = [{"line": n, "field": f, "reason": r} for n, f, r in scan.bad]
+    if line_numbers.size == 0:
+        raise ValueError(f"{path}: no data lines in format {format!r}")
+    timing = {"resolution_s": 0.0, "wraps": [], "breaks": []}
+    sampling = _sampling(path, t_s, rate_hz, line_numbers, False, timing)
+    return _attrs(path, format, line_numbers, skipped, sampling, sensors)
+
+
+class _Rows:
+    """The blocks of a streamed scan: every row's line and time kept (``whole``), the rows
+    handed to the sink with their times, ``slot / rate_hz`` as :func:`read_log` makes them."""
+
+    def __init__(self, sink, rate_hz, capacity):
+        self.sink, self.rate_hz, self.capacity, self.whole = sink, rate_hz, capacity, None
+
+    def __call__(self, arrays):
+        *values, lines, slots = arrays
+        if self.whole is None:  # the scan's dtype of line numbers
+            self.whole = _Store([lines.dtype, np.float64], self.capacity)
+        rows = self.whole.take(len(lines))
+        line, t_s = self.whole.arrays[0][rows], self.whole.arrays[1][rows]
+        line[:] = lines
+        t_s[:] = slots
+        t_s /= self.rate_hz
+        self.sink.write(t_s, values)
+
+    def finish(self):
+        """(line numbers, times) of every row."""
+        if self.whole is None:
+            return np.empty(0, np.int32), np.empty(0)
+        return self.whole.finish()
+
+
+def _checked_options(rate_hz, sensor_options):
+    """The sensors of the options (:func:`.formats._sensor_options`); a bad rate refused."""
+    if rate_hz is not None and not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz must be a positive number of Hz, got {rate_hz!r}")
+    return _sensor_options(sensor_options)
+
+
+def _sensor_names(sensors):
+    return {role: (spec.name, fs) for role, (spec, fs) in sensors.items()}
+
+
+def _sampling(path, t_s, rate_hz, line_numbers, timestamped, timing):
     try:
-        sampling = describe_sampling(
-            t_s, rate_hz=rate_hz, line=line_numbers, timestamped=time_field is not None, **timing
+        return describe_sampling(
+            t_s, rate_hz=rate_hz, line=line_numbers, timestamped=timestamped, **timing
         )
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from None
 
-    df = pd.DataFrame({"t_s": t_s, **data}, copy=False)  # no second copy of a large log
-    df.attrs.update(
+
+def _attrs(path, format, line_numbers, skipped, sampling, sensors):
+    """The ``attrs`` of a record read by :func:`read_log` or :func:`stream_log`."""
+    return dict(
         path=path,
         format=format,
         line=np.asarray(line_numbers),
@@ -216,15 +332,15 @@ def read_log(
         rate_hz=sampling.nominal_rate_hz,
         gaps=sampling.gaps,
         wraps=sampling.wraps,
-        sensors={role: (spec.name, fs) for role, (spec, fs) in sensors.items()},
+        sensors=_sensor_names(sensors),
     )
-    return df
 
 
 def _scan_file(path, format, columns, delimiter, comment, skip_rows, strict, progress, sensors,
-               ahrs_analog, ahrs_accel_shift):  # fmt: skip
+               ahrs_analog, ahrs_accel_shift, start=None):  # fmt: skip
     """Open the input, refuse a binary file, and scan every line: the scan and the value fields
-    (in the order of the scan's arrays)."""
+    (in the order of the scan's arrays). ``start(value_fields, capacity)``, if given, returns
+    the sink of a streamed scan (:func:`stream_log`)."""
     fh, size = open_input(path)  # a regular file (or stdin for "-"), never a FIFO or device
     with fh:
         capacity = _count_lines(fh) if size is not None else 1 << 16
@@ -243,7 +359,8 @@ def _scan_file(path, format, columns, delimiter, comment, skip_rows, strict, pro
         has_time = any(f.kind == "time" for f in fields)
         scan = _Scan(path, format, fields, delimiter, comment, skip_rows, strict, progress,
                      scales, slots=not has_time)  # fmt: skip
-        scan.run((c for c in itertools.chain(head, chunks) if c), capacity, fh.tell, size)
+        sink = None if start is None else start(value_fields, capacity)
+        scan.run((c for c in itertools.chain(head, chunks) if c), capacity, fh.tell, size, sink)
     return scan, value_fields
 
 

@@ -22,6 +22,9 @@ from .tokens import Tokens
 #: pololu-legacy lines in 1.2 s, 256 kB chunks in 0.7 s).
 CHUNK_BYTES = 1 << 18
 
+#: Rows of a block handed on by a streamed scan (``_Scan.run(..., sink=)``).
+BLOCK_ROWS = 1 << 16
+
 # A chunk that the fast path refuses is split until it has this many lines, then parsed by line.
 _SLOW_LINES = 1000
 
@@ -56,6 +59,26 @@ class _Store:
         return self.arrays
 
 
+class _BlockStore(_Store):
+    """Output columns of one block of rows, handed to ``sink(arrays)`` when the next chunk's
+    rows would not fit and at the end (the arrays are reused: the sink uses them at once)."""
+
+    def __init__(self, dtypes, rows, sink):
+        super().__init__(dtypes, rows)
+        self.sink = sink
+
+    def take(self, k):
+        if self.n and self.n + k > self.arrays[0].size:
+            self.finish()
+        return super().take(k)
+
+    def finish(self):
+        if self.n:
+            self.sink([a[: self.n] for a in self.arrays])
+            self.n = 0
+        return []
+
+
 def _count_lines(fh):
     """Upper bound of the number of lines of a seekable file (a pass of 1 MB reads)."""
     newlines = 0
@@ -88,10 +111,15 @@ class _Scan:
         self.bad = []
         self.slot = 0  # every non-blank, non-comment data line is one sample slot
 
-    def run(self, chunks, capacity, tell=None, size=None):
+    def run(self, chunks, capacity, tell=None, size=None, sink=None):
+        """Scan every chunk into the output columns, or with ``sink``, into blocks of
+        :data:`BLOCK_ROWS` rows handed to ``sink([values…, lines, slots])`` as they fill."""
         index = np.int32 if capacity < 2**31 else np.int64  # line numbers: memory
         dtypes = [np.float64] * len(self.value_fields) + [index]
-        self.store = _Store(dtypes + [np.float64] * self.keep_slots, capacity)
+        dtypes += [np.float64] * self.keep_slots
+        self.store = (
+            _Store(dtypes, capacity) if sink is None else _BlockStore(dtypes, BLOCK_ROWS, sink)
+        )
         number = 0  # lines consumed so far
         recent = []  # the last lines before the current chunk (for the cut check)
         for chunk in chunks:
@@ -112,6 +140,8 @@ class _Scan:
             recent = (recent + chunk)[-_CUT_REFERENCE_LINES:]
             if self.progress is not None and size:
                 self.progress(min(tell() / size, 1.0))
+        if sink is not None:
+            self.store.finish()
         return self
 
     def arrays(self):
