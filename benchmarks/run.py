@@ -139,31 +139,7 @@ GOALS = (
 
 
 #: What the profile says about a goal when it is missed (printed, and put under the table).
-_DECODE_MEMORY = (
-    "Memory: the file is {line} bytes a line, the decoded columns alone ({columns}, float64, and "
-    "the int32 line numbers) are {out} bytes a line, and the imports (NumPy, pandas) are 70 MB: "
-    "3x the {file} MB file is {limit} MB, and an in-memory decode holds 70 + {held} MB before it "
-    "parses a byte. Measured peak: 70 (imports) + {held} (columns) + 15 (imulib.channels' "
-    "saturated/flat-run check over whole columns) + 5 (reading, 256 kB chunks). {verdict} The "
-    "formats with longer lines (pololu, pololu-legacy, columns) are at 2.0-2.7x."
-)
-_STREAMING = (
-    "Only a decode that streams (parse, check and write a block at a time, the time checks and "
-    "the sampling summary on the time column alone) could meet it."
-)
 WHY_MISSED = {
-    "decode-pololu-gyro-2M": _DECODE_MEMORY.format(
-        line=23, columns="t_s gx gy gz", out=36, file=46, limit=138, held=69, verdict=_STREAMING
-    ),
-    "decode-pololu-ahrs-2M": _DECODE_MEMORY.format(
-        line=26,
-        columns="t_s roll pitch yaw",
-        out=36,
-        file=52,
-        limit=157,
-        held=69,
-        verdict="The channel check done block by block would meet it (about 144 MB).",
-    ),
     "read-log-overhead-columns": (
         "The growth is describe_sampling's, not the reader's; by stage (tracemalloc): scanning "
         "+4.6 MB at both lengths, the timestamps +4.1 / +4.25 MB, describe_sampling +11.3 / "

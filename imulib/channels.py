@@ -152,11 +152,14 @@ class ChannelCheck:
     """
 
     def __init__(self, names, sensors, capacity):
-        self.names = list(names)
+        self.names, self.capacity, self.rows = list(names), capacity, 0
         self.channels = [_Channel(_rails_si(n, sensors or {}), capacity) for n in self.names]
 
     def update(self, columns) -> None:
         """The next rows: one array per channel (in the order of ``names``), one length."""
+        self.rows += len(columns[0]) if columns else 0
+        if self.rows > self.capacity:
+            raise ValueError(f"{self.rows} rows checked, more than the capacity {self.capacity}")
         for channel, x in zip(self.channels, columns, strict=True):
             channel.update(np.asarray(x, dtype=np.float64))
 

@@ -115,3 +115,11 @@ def test_the_flat_top_sample_follows_the_final_length():
     assert expected[0].endswith(
         "(0 or 8: a clipped signal?), the longest run 201 samples from line 1001"
     )
+
+
+def test_more_rows_than_the_capacity_are_refused():
+    # the stride of the flat-top sample must be one the check followed
+    check = channels.ChannelCheck(["c"], {}, capacity=10)
+    check.update([np.arange(10.0)])
+    with pytest.raises(ValueError, match="capacity"):
+        check.update([np.arange(1.0)])

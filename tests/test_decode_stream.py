@@ -113,5 +113,7 @@ def test_what_does_not_stream_is_read_whole(tmp_path, monkeypatch):
     assert common.streams(log, args("columns", 100.0, "ax_counts,ay_counts,az_counts,_"))
     with pytest.raises(ValueError, match="timestamps"):
         logs.stream_log(log, "columns", None, rate_hz=100, columns=columns[3].split(","))
+    with pytest.raises(ValueError, match="text log file"):  # no line count: no capacity
+        logs.stream_log("-", "pololu", None, rate_hz=100)
     proc = imulib("decode", log, *columns, "-o", tmp_path / "c.csv", check=True)
     assert proc.returncode == 0 and "50 rows" in proc.stderr

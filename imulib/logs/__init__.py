@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import LogFormatError
-from ..inputs import binary_kind, line_chunks, open_input
+from ..inputs import STDIN, binary_kind, line_chunks, open_input
 from ..sampling import describe_sampling
 from .formats import FORMATS, _fields_for, _sensor_options
 from .scan import CHUNK_BYTES, _count_lines, _Scan, _Store
@@ -248,26 +248,26 @@ def stream_log(
         Besides :func:`read_log`'s: a format (or ``columns``) with a time column, whose
         checks need the whole record (use :func:`read_log`).
     """
-    if format not in FORMATS or format == "robot-mat":
-        raise ValueError(f"stream_log reads the text formats, not {format!r}")
+    if format not in FORMATS or format == "robot-mat" or os.fspath(path) == STDIN:
+        raise ValueError(f"stream_log reads a text log file, not {path!r} as {format!r}")
     sensors = _checked_options(rate_hz, sensor_options)
     if rate_hz is None:
         raise ValueError(f"{path}: stream_log needs rate_hz= (a log without timestamps)")
     path = os.fspath(path)
-    rows = []
+    streamed = []  # the _Rows, once the fields and the line count are known
 
     def start(value_fields, capacity):
         if any(f.kind == "time" for f in value_fields):
             raise ValueError(f"{path}: a log with timestamps is checked whole: use read_log")
         sink.begin(["t_s", *(f.out for f in value_fields)], capacity, _sensor_names(sensors))
-        rows.append(_Rows(sink, rate_hz, capacity))
-        return rows[0]
+        streamed.append(_Rows(sink, rate_hz, capacity))
+        return streamed[0]
 
     scan, _ = _scan_file(
         path, format, columns, delimiter, comment, skip_rows, strict, progress, sensors,
         ahrs_analog, ahrs_accel_shift, start,
     )  # fmt: skip
-    line_numbers, t_s = rows[0].finish()
+    line_numbers, t_s = streamed[0].finish()
     skipped = [{"line": n, "field": f, "reason": r} for n, f, r in scan.bad]
     if line_numbers.size == 0:
         raise ValueError(f"{path}: no data lines in format {format!r}")
