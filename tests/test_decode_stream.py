@@ -31,7 +31,7 @@ def damaged_log(path, fmt, n=400, seed=0):
     v[50:130, 0], v[200:260, 2] = 32767, -32768  # rails (AHRS: flat tops at new extremes)
     template = FORMATS[fmt][0]
     lines = [template.format(**dict(zip("abcdef", row, strict=True))) for row in v.tolist()]
-    lines[20] = "garbage"
+    lines[100] = "garbage"
     lines[77] += " 1"
     lines[150] = lines[150].replace(",", ";", 1) if fmt == "pololu-ahrs" else "G X: 1 Y: 2"
     lines[240:240] = ["", "# a comment"]
@@ -60,6 +60,7 @@ def both_ways(monkeypatch, tmp_path, log, *options):
                 m.setattr(decode, "streams", lambda path, args: False)
             proc = imulib("decode", log, *options, "-o", out, "--force")
         text = proc.stderr.replace(str(out), "OUT"), proc.stdout.replace(str(out), "OUT")
+        assert not list(tmp_path.glob(".*.tmp"))  # a strict error after blocks were written
         runs.append((proc.returncode, *text, out.read_bytes() if out.exists() else None))
     return runs
 
@@ -75,10 +76,10 @@ def test_streamed_decode_says_and_writes_what_the_whole_record_gives(
         streamed, whole = both_ways(monkeypatch, tmp_path, log, *options)
         assert streamed == whole
     status, err, _, _ = whole
-    skipped = "21, 78, 151, 402" if seed else "21, 78, 151"  # (402: the last line, cut)
+    skipped = "78, 101, 151, 402" if seed else "78, 101, 151"  # (402: the last line, cut)
     assert status == 0 and f"bad line(s): {skipped}\n" in err, err
-    if fmt != "pololu-ahrs":  # the int16 rails, a run across many blocks (less line 78)
-        assert "saturated: 79 of" in err and "the longest run 79 samples from line 51" in err
+    if fmt != "pololu-ahrs":  # the int16 rails, a run across many blocks (less 78 and 101)
+        assert "saturated: 78 of" in err and "the longest run 78 samples from line 51" in err
     dead = {"pololu-gyro": "gy_rads", "pololu-ahrs": "pitch_rad"}.get(fmt, "ay_mps2")
     assert f"warning: {dead} dead: all" in err
     assert err.count("saturated") == 2, err
