@@ -14,6 +14,10 @@
   never holds one for a second);
 * **dead**: a channel whose standard deviation is 0 (every sample the same value, all zeros
   included: an unconnected or unpowered axis; a real MEMS axis is never that quiet).
+
+:class:`ChannelCheck` decides it a block of rows at a time, with running extremes, counts and
+runs (``imulib decode`` streams a log through it; :func:`channel_problems` is it over a whole
+table), so no temporary is longer than a block.
 """
 
 from __future__ import annotations

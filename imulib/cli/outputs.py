@@ -134,14 +134,13 @@ class TableWriter:
     """
 
     def __init__(self, path: Path, names, target: Path | None = None):
-        self.target = target
-        self.fh, self.counts = None, [_Counts() for _ in names]
+        self.target, self.counts = target, [_Counts() for _ in names]
         self.fh = self._failed(open, path, "wb")
         self._failed(self.fh.write, (",".join(map(str, names)) + "\n").encode("utf-8"))
 
     def write(self, columns) -> None:
         """The next rows: one float64 array per column, all of one length."""
-        for start in range(0, len(columns[0]), _CSV_ROWS):
+        for start in range(0, len(columns[0]) if columns else 0, _CSV_ROWS):
             blocks = [
                 _column_text(col[start : start + _CSV_ROWS], c)
                 for col, c in zip(columns, self.counts, strict=True)
@@ -149,8 +148,7 @@ class TableWriter:
             self._failed(self.fh.write, _joined(blocks))
 
     def close(self) -> None:
-        if self.fh is not None:
-            self._failed(self.fh.close)
+        self._failed(self.fh.close)
 
     def __enter__(self):
         return self
