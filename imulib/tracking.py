@@ -70,7 +70,9 @@ ZUPT_GATE_DEFAULT = 16.27
 #: of the 3,352-sample MPU9150 path 1 record, numba's fixed cost (the first compiled
 #: :func:`track` of its first 200 samples minus a later one) and the compiled :func:`track`;
 #: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5: 4,372
-#: samples causal (3,923-4,739), 2,889 smoothed (2,672-2,935).
+#: samples causal (3,923-4,739), 2,889 smoothed (2,672-2,935); on the idle machine 3,693
+#: causal (3,641-4,281) and 2,749 smoothed (2,601-3,249). Near the crossover the two engines
+#: take the same time by definition, so the constants are not critical.
 COMPILED_MIN_SAMPLES = {"causal": 4_400, "smooth": 2_900}
 
 
