@@ -41,11 +41,6 @@ TRACK_EXTRA_COLUMNS = (
 )  # fmt: skip
 
 
-#: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
-#: are for uncalibrated input): the accelerometer bias is estimated, with a prior of the order
-#: of the datasheets' zero-g offsets (LSM303D ±60 mg, MPU-6050 ±50–80 mg typical); with
-#: ``mag``, one magnetometer sample's heading σ is :data:`MAG_HEADING_STD_DEG`.
-#:
 #: σ of one magnetometer heading measurement, deg, for ``track(mag=True)``: the largest of the
 #: grid 5°, 30°, 100°, 300° that ``benchmarks/score_issue23.py`` scored by 3-D attitude error on
 #: the 14 robot recordings (the geometric mean over all 14: 6.31°, 5.26°, 4.22°, 4.10°; without
@@ -53,6 +48,10 @@ TRACK_EXTRA_COLUMNS = (
 #: the samples' errors are far from independent: 5° a sample at ~100 Hz would claim 0.5° a
 #: second, and it makes the 3-D error grow on 13 of the 14 files.
 MAG_HEADING_STD_DEG = 300.0
+#: The tracker's attitude settings beyond :func:`imulib.attitude.attitude_ekf`'s defaults (which
+#: are for uncalibrated input): the accelerometer bias is estimated, with a prior of the order
+#: of the datasheets' zero-g offsets (LSM303D ±60 mg, MPU-6050 ±50–80 mg typical); with
+#: ``mag``, one magnetometer sample's heading σ is :data:`MAG_HEADING_STD_DEG`.
 ATTITUDE_DEFAULTS = {"accel_bias0_std": 0.5, "mag_heading_std": math.radians(MAG_HEADING_STD_DEG)}
 #: χ²(3) 99.9 % quantile: the velocity-innovation gate on a still sample's ZUPT (3 axes).
 ZUPT_GATE_DEFAULT = 16.27
