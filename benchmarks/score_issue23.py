@@ -100,7 +100,7 @@ def main(out_path):
     for key in records:
         print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
     chosen = held_out.choose(tilt)
-    rows, pairs = [], {"causal": [], "smooth": []}
+    rows, smoothed, pairs = [], {}, {"causal": [], "smooth": []}
     ends, tilt_nees = {"causal": [], "smooth": []}, {"causal": [], "smooth": []}
     for key, d in records.items():
         (gn, an, gate), held_rms = chosen[key]
@@ -118,7 +118,7 @@ def main(out_path):
             ends[mode] += ev["position_nees_end"]
             tilt_nees[mode].append(ev["tilt_nees"] / 2)
             if mode == "smooth":
-                row["smooth_tilt_rms_deg"] = scoring.best_shift(d, att.q)[1]
+                row["smooth_tilt_rms_deg"] = smoothed[key] = scoring.best_shift(d, att.q)[1]
         rows.append(row)
         print(row, flush=True)
     summary = {
@@ -131,31 +131,13 @@ def main(out_path):
         },  # fmt: skip
         "pairs": pairs, "ends": ends, "tilt_nees_per_dof": tilt_nees,
     }  # fmt: skip
-    ekf = np.array([r["ekf_tilt_rms_deg"] for r in rows])
-    smooth = np.array([r["smooth_tilt_rms_deg"] for r in rows])
-    best = np.array([r["best_library_deg"] for r in rows])
-    summary["tilt_goal"] = {
-        "causal_files_met": int(np.sum(ekf <= best)),
-        "smooth_files_met": int(np.sum(smooth <= 0.8 * best)),
-        "mean_ekf": float(ekf.mean()), "mean_smooth": float(smooth.mean()),
-        "mean_best_library": float(best.mean()),
-        "worst_causal_excess_deg": float(np.max(ekf - best)),
-        "worst_smooth_ratio": float(np.max(smooth / best)),
-    }  # fmt: skip
+    summary["tilt_goal"] = held_out.goals(held_out.table(chosen, libs, smoothed))
     summary["heading"] = heading(records, cal, chosen)
     summary["criterion"] = held_out.CRITERION
     with open(out_path, "w") as fh:
         json.dump(summary, fh, indent=1, default=float)
     print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
     print(json.dumps(summary["heading"]["goal"], indent=1, default=float))
-
-
-def _attitude_rms(d, q):
-    """3-D attitude RMS (deg) at the run's own best clock shift (by tilt), after one constant
-    heading offset (:func:`imulib.scoring.attitude_error_deg`), over the truth's valid samples."""
-    shift, _ = scoring.best_shift(d, q)
-    err, _ = scoring.attitude_error_deg(q, truth.truth_in_nav_frame(d, shift)[0])
-    return float(np.sqrt(np.mean(err[truth.truth_ok(d)] ** 2)))
 
 
 def heading(records, cal, chosen):
@@ -173,15 +155,15 @@ def heading(records, cal, chosen):
             1
         ]
         scores[key] = {
-            s: _attitude_rms(d, tracking.track(
+            s: scoring.attitude_rms_deg(d, tracking.track(
                 d, calibration=board_cal, mag=True, compiled=True,
                 attitude_options=options | {"mag_heading_std": np.radians(s)},
             )[1].q)
             for s in MAG_GRID_DEG
         }  # fmt: skip
         rows[key] = {"mag_calibration": source, "mag_fit_residual": mag_cal.residual_rms,
-                     "without_mag_deg": _attitude_rms(d, without.q)} | {
-            f"{name}_marg_deg": _attitude_rms(d, run_library(name, t, w, f, mag=m))
+                     "without_mag_deg": scoring.attitude_rms_deg(d, without.q)} | {
+            f"{name}_marg_deg": scoring.attitude_rms_deg(d, run_library(name, t, w, f, mag=m))
             for name in ("Madgwick", "Mahony", "Fusion")
         }  # fmt: skip
         print(key, {k: round(v, 2) for k, v in scores[key].items()}, rows[key], flush=True)

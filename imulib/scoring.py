@@ -21,12 +21,12 @@ import numpy as np
 from . import quaternion
 from .attitude import tilt_angle
 from .columns import TRUTH_QUATERNION
-from .truth import truth_ok
+from .truth import truth_in_nav_frame, truth_ok
 
 __all__ = [
     "SHIFT_GRID_S", "up_error_deg", "tilt_rms_at_shifts", "best_shift", "TiltScorer",
     "chi2_mean_bounds",
-    "leave_one_group_out", "honesty", "attitude_error_deg",
+    "leave_one_group_out", "honesty", "attitude_error_deg", "attitude_rms_deg",
 ]  # fmt: skip
 
 #: The scoring rules' clock-shift grid, s: −200 … 200 ms in 5 ms steps.
@@ -55,6 +55,15 @@ def attitude_error_deg(q_est, q_true) -> tuple[np.ndarray, float]:
     left = rz_t @ rel
     cos_angle = np.clip((np.trace(left, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
     return np.degrees(np.arccos(cos_angle)), psi
+
+
+def attitude_rms_deg(df, q_est) -> float:
+    """3-D attitude RMS (deg) of ``q_est`` against the record's truth: at the estimate's best
+    clock shift (by tilt, :func:`best_shift`), after one constant heading offset
+    (:func:`attitude_error_deg`), over the truth's usable samples (issue 23's heading score)."""
+    shift, _ = best_shift(df, q_est)
+    err, _ = attitude_error_deg(q_est, truth_in_nav_frame(df, shift)[0])
+    return float(np.sqrt(np.mean(err[truth_ok(df)] ** 2)))
 
 
 def tilt_rms_at_shifts(df, q_est, shifts_s=SHIFT_GRID_S, *, samples=None) -> np.ndarray:

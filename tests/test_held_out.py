@@ -45,3 +45,4 @@ def test_table_and_goals_count_the_goals_from_their_definitions():
     assert g["causal ≤ best library"] == 1 and g["smoothed ≤ 0.8 × best library"] == 1
     assert g["worst EKF − best library (deg)"] == pytest.approx(1.0)
     assert g["mean EKF (deg)"] == pytest.approx(np.mean([2.0, 3.0]))
+    assert g["worst smoothed / best"] == pytest.approx(1.9 / 2.0)

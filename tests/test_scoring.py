@@ -129,3 +129,15 @@ def test_geometric_leave_one_group_out_is_not_decided_by_one_large_record():
     assert arithmetic[("A", 1)][0] == "b" and geometric[("A", 1)][0] == "a"
     with pytest.raises(ValueError, match="geometric"):
         scoring.leave_one_group_out(scores, group=lambda r: r[0], mean="median")
+
+
+def test_attitude_rms_removes_one_heading_offset_and_keeps_a_tilt():
+    # The truth turned by a constant 30° about nav z scores 0 (the one heading offset is
+    # removed); turned further by a constant 2° tilt in nav axes, it scores 2° (closed form:
+    # the angle of a constant rotation).
+    df = datasets.load("robot-mpu9150-path1")
+    q_true = scoring.truth_in_nav_frame(df)[0]
+    turned = attitude.quat_multiply(attitude.quat_exp([0.0, 0.0, np.radians(30.0)]), q_true)
+    assert scoring.attitude_rms_deg(df, turned) == pytest.approx(0.0, abs=1e-5)
+    tilted = attitude.quat_multiply(attitude.quat_exp([np.radians(2.0), 0.0, 0.0]), turned)
+    assert scoring.attitude_rms_deg(df, tilted) == pytest.approx(2.0, abs=1e-3)

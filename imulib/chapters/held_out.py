@@ -130,4 +130,5 @@ def goals(held_out: pd.DataFrame) -> dict:
         "worst EKF − best library (deg)": float(
             (held_out["EKF (deg)"] - held_out["best library (deg)"]).max()
         ),
+        "worst smoothed / best": float(held_out["smoothed / best"].max()),
     }
