@@ -143,7 +143,6 @@ def finish(
     *,
     m: np.ndarray,
     sumsq: np.ndarray,
-    n_terms: np.ndarray,
     ids: Sequence[int | None],
     n_samples: int,
     rate_hz: float,
@@ -152,8 +151,13 @@ def finish(
     confidence: float,
     overlapping: bool,
 ) -> AllanDeviation:
+    """The deviation, its intervals and noise types from each τ's sum of squared second
+    differences ``sumsq`` (any engine: in memory, streamed). The number of terms follows from
+    the estimator: N + 1 − 2m overlapping (NIST SP 1065 eq. 11, N samples, N + 1 phase
+    points), ⌊N/m⌋ − 1 non-overlapping (thesis eq. 4.33: differences of ⌊N/m⌋ cluster means).
+    """
     m = np.asarray(m, dtype=np.int64)
-    n_terms = np.asarray(n_terms, dtype=np.int64)
+    n_terms = n_samples + 1 - 2 * m if overlapping else n_samples // m - 1
     mf = m.astype(np.float64)
     dev = np.sqrt(np.asarray(sumsq, dtype=np.float64) / (2.0 * mf * mf * n_terms))
     alpha, measured = fill_alpha(ids)
@@ -433,12 +437,10 @@ def adev(
     p = centred_phase(arr)
     done = _taus(p, N, ms.tolist())
     sumsq = np.array([s for s, _ in done], dtype=np.float64)
-    n_terms = N + 1 - 2 * ms.astype(np.int64)
     ids = [i for _, i in done]
     return finish(
         m=ms,
         sumsq=sumsq,
-        n_terms=n_terms,
         ids=ids,
         n_samples=N,
         rate_hz=rate,
@@ -507,19 +509,16 @@ def adev_nonoverlapping(
     ms = averaging_factors(taus, rate, N, overlapping=False)
     p = centred_phase(arr)
     sumsq = np.empty(ms.size)
-    n_terms = np.empty(ms.size, dtype=np.int64)
     ids: list[int | None] = []
     for j, m in enumerate(ms.tolist()):
         L = N // m
         sums = np.diff(p[: L * m + 1 : m])  # m × cluster means
         v = np.diff(sums)
         sumsq[j] = dot(v, v)
-        n_terms[j] = v.size
         ids.append(identify_noise(sums) if L >= MIN_NOISE_ID_POINTS else None)
     return finish(
         m=ms,
         sumsq=sumsq,
-        n_terms=n_terms,
         ids=ids,
         n_samples=N,
         rate_hz=rate,

@@ -409,7 +409,6 @@ def adev_stream(
         return finish(
             m=ms,
             sumsq=sums[0],
-            n_terms=N + 1 - 2 * ms,
             ids=sums[1],
             n_samples=N,
             rate_hz=rate,
