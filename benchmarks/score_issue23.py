@@ -24,7 +24,10 @@ development dependencies ahrs and imufusion, which ``imulib`` never imports). Fo
   Madgwick and Mahony MARG on the same calibrated field.
 
 Run: ``.venv/bin/python benchmarks/score_issue23.py benchmarks/score_issue23.json`` (minutes on 2
-cores, the EKF compiled); the committed JSON is the run the closing note of issue 23 quotes. Then
+cores, the EKF compiled); the committed JSON is the run the closing note of issue 23 quotes.
+``… benchmarks/score_issue23_sample_clock.json --clock sample`` runs all of it on each record's
+sample clock (``imulib track --clock sample``: a link's backlog moved back; every filter and the
+truth on that clock, and the libraries on the file's stamps too, ``*_on_stamps_deg``). Then
 ``… --vertical benchmarks/score_issue23.json benchmarks/score_issue23_vertical.json``: the
 vertical error model's σ by the same folds (:func:`vertical`).
 """
@@ -43,6 +46,7 @@ from imulib.chapters import held_out
 from imulib.chapters.real_motion import run_library  # chapter 6's library runs
 from imulib.magnetometer import fit_ellipsoid
 from imulib.reference_calibration import gyro_against_reference
+from imulib.sample_clock import sample_clock
 from imulib.track_inputs import TrackCalibration
 
 #: σ of one magnetometer heading measurement, deg (``mag_heading_std``; the EKF's default is
@@ -51,13 +55,18 @@ from imulib.track_inputs import TrackCalibration
 MAG_GRID_DEG = (5.0, 30.0, 100.0, 300.0)
 
 
-def _records_and_calibration():
-    """The 14 files and each file's calibration from its board's other paths."""
+def _records_and_calibration(clock="stamps"):
+    """The 14 files and each file's calibration from its board's other paths; with
+    ``clock="sample"`` each record on its sample clock (:func:`imulib.sample_clock.sample_clock`,
+    the truth taken at the sample times), so that every filter and every score runs on it."""
     records = {
         (b, n): imulib.read_log(datasets.path(f"robot-{b.lower()}-path{n}"), "robot-mat",
                                 sensor=b, strict=False)
         for b, paths in datasets.ROBOT_FILES.items() for n in paths
     }  # fmt: skip
+    if clock == "sample":
+        records = {k: truth.on_sample_clock(d, sample_clock(d["t_s"].to_numpy()).t_s)
+                   for k, d in records.items()}  # fmt: skip
     latency = {k: truth.truth_latency(d) for k, d in records.items()}
     cal = {}
     for b, n in records:
@@ -86,8 +95,8 @@ def _mag_calibration(records, key):
         return fit_ellipsoid(raw), "the board's other paths"
 
 
-def main(out_path):
-    records, cal = _records_and_calibration()
+def main(out_path, clock="stamps"):
+    records, cal = _records_and_calibration(clock)
 
     def inputs(board, n):  # the calibrated record, as chapter 6's RealMotion.inputs
         d = records[board, n]
@@ -97,6 +106,9 @@ def main(out_path):
 
     tilt = held_out.tilt_grid(records, inputs)
     libs = held_out.library_scores(records, lambda b, n, name: run_library(name, *inputs(b, n)))
+    if clock == "sample":  # the libraries as people run them, on the file's stamps, too
+        libs_on_stamps = held_out.library_scores(records, lambda b, n, name: run_library(
+            name, records[b, n].attrs["stamps_s"], *inputs(b, n)[1:]))  # fmt: skip
     for key in records:
         print(key, {k: round(v, 2) for k, v in tilt[key].items()}, libs[key], flush=True)
     chosen = held_out.choose(tilt)
@@ -108,6 +120,8 @@ def main(out_path):
                "accel_gate_deg": gate, "ekf_tilt_rms_deg": held_rms}  # fmt: skip
         row |= {f"{k}_deg": v for k, v in libs[key].items()}
         row["best_library_deg"] = min(libs[key].values())
+        if clock == "sample":
+            row |= {f"{k}_on_stamps_deg": v for k, v in libs_on_stamps[key].items()}
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
                 d, calibration=cal[key], smooth=mode == "smooth",
@@ -134,6 +148,7 @@ def main(out_path):
     summary["tilt_goal"] = held_out.goals(held_out.table(chosen, libs, smoothed))
     summary["heading"] = heading(records, cal, chosen)
     summary["criterion"] = held_out.CRITERION
+    summary["clock"] = clock
     with open(out_path, "w") as fh:
         json.dump(summary, fh, indent=1, default=float)
     print(json.dumps({k: summary[k] for k in ("honesty", "tilt_goal")}, indent=1, default=float))
@@ -224,4 +239,4 @@ if __name__ == "__main__":
     if sys.argv[1] == "--vertical":
         vertical(sys.argv[2], sys.argv[3])
     else:
-        main(sys.argv[1])
+        main(sys.argv[1], *(["sample"] if sys.argv[2:] == ["--clock", "sample"] else []))

@@ -26,7 +26,8 @@ import numpy as np
 from .columns import MAG
 from .magnetometer import fit_ellipsoid
 from .reference_calibration import gyro_against_reference
-from .truth import truth_latency
+from .sample_clock import sample_clock
+from .truth import on_sample_clock, truth_latency
 
 __all__ = [
     "TrackCalibration", "fit_calibration", "read_calibration", "noise_from_allan",
@@ -51,6 +52,9 @@ class TrackCalibration:
         C, the rotation part of A: sensor → tool axes for the accelerometer and magnetometer.
     latency_s : float
         The sensor clock's delay behind the reference clock, s (for scoring only).
+    clock : {"stamps", "sample"}
+        The clock the latency was measured on (``imulib track --clock``; a file without the
+        field is from before the option: "stamps").
     mag : dict or None
         :meth:`imulib.magnetometer.MagCalibration.to_dict` of the raw field, sensor axes.
     source : list of str
@@ -63,6 +67,7 @@ class TrackCalibration:
     latency_s: float = 0.0
     mag: dict | None = None
     source: tuple = ()
+    clock: str = "stamps"
 
     def apply(self, gyro_rads, accel_mps2, mag=None):
         """Calibrated gyro, accelerometer and (hard/soft-iron corrected) field, tool axes."""
@@ -83,6 +88,7 @@ class TrackCalibration:
                 "gyro_bias_rads": self.gyro_bias_rads.tolist(),
                 "mounting": self.mounting.tolist(),
                 "latency_s": self.latency_s,
+                "clock": self.clock,
                 "mag": self.mag,
                 "source": list(self.source),
             },
@@ -90,14 +96,20 @@ class TrackCalibration:
         )
 
 
-def fit_calibration(df, source: str = "") -> TrackCalibration:
+def fit_calibration(df, source: str = "", clock: str = "stamps") -> TrackCalibration:
     """Fit a calibration on a record with truth columns: latency, gyro, magnetometer.
 
-    The latency is :func:`imulib.truth.truth_latency`; the gyro fit
+    The latency is :func:`imulib.truth.truth_latency` on ``clock`` (the file's stamps, or the
+    sample clock of :func:`imulib.sample_clock.sample_clock`, the truth taken at its times by
+    :func:`imulib.truth.on_sample_clock`); the gyro fit
     :func:`imulib.reference_calibration.gyro_against_reference` at that latency; the field's
     hard and soft iron :func:`imulib.magnetometer.fit_ellipsoid` where the record has
     magnetometer columns whose directions spread enough (else no ``mag``).
     """
+    if clock == "sample":
+        df = on_sample_clock(df, sample_clock(df["t_s"].to_numpy(float), source=source).t_s)
+    elif clock != "stamps":
+        raise ValueError(f"clock must be 'stamps' or 'sample', got {clock!r}")
     latency = truth_latency(df)
     gyro = gyro_against_reference(df, latency)
     mag = None
@@ -108,7 +120,7 @@ def fit_calibration(df, source: str = "") -> TrackCalibration:
             mag = None
     return TrackCalibration(
         gyro_matrix=gyro.A, gyro_bias_rads=gyro.bias, mounting=gyro.mounting,
-        latency_s=latency, mag=mag, source=(source,) if source else (),
+        latency_s=latency, mag=mag, source=(source,) if source else (), clock=clock,
     )  # fmt: skip
 
 
@@ -137,6 +149,9 @@ def read_calibration(path) -> TrackCalibration:
     latency = d.get("latency_s", 0.0)
     if not isinstance(latency, (int, float)) or not math.isfinite(latency):
         raise ValueError(f"{path}: field 'latency_s' must be a finite number")
+    clock = d.get("clock", "stamps")
+    if clock not in ("stamps", "sample"):
+        raise ValueError(f"{path}: field 'clock' must be 'stamps' or 'sample', got {clock!r}")
     mag = d.get("mag")
     if mag is not None:
         _matrix(mag.get("offset") if isinstance(mag, dict) else None, (3,), path, "mag.offset")
@@ -145,6 +160,7 @@ def read_calibration(path) -> TrackCalibration:
         gyro_matrix=_matrix(d.get("gyro_matrix"), (3, 3), path, "gyro_matrix"),
         gyro_bias_rads=_matrix(d.get("gyro_bias_rads"), (3,), path, "gyro_bias_rads"),
         mounting=mounting, latency_s=float(latency), mag=mag, source=tuple(d.get("source", ())),
+        clock=clock,
     )  # fmt: skip
 
 

@@ -15,14 +15,15 @@ from .attitude import AttitudeResult, attitude_ekf, tilt_error
 from .columns import ACCEL, GYRO, MAG, TRUTH_POSITION, TRUTH_QUATERNION
 from .magnetometer import MagCalibration, fit_ellipsoid, reference_field
 from .navigation import leaked_gravity_std, nav_acceleration, smooth_position, wiener_position
+from .sample_clock import sample_clock
 from .scoring import chi2_mean_bounds
 from .smoothing import smooth_attitude
-from .truth import truth_in_nav_frame, truth_latency, truth_ok
+from .truth import on_sample_clock, truth_in_nav_frame, truth_latency, truth_ok
 from .zupt import detect_still
 
 __all__ = [
     "TRACK_COLUMNS", "TRACK_EXTRA_COLUMNS", "ATTITUDE_DEFAULTS", "MAG_HEADING_STD_DEG",
-    "ZUPT_GATE_DEFAULT", "COMPILED_MIN_SAMPLES", "compiled_for", "track", "evaluate",
+    "ZUPT_GATE_DEFAULT", "CLOCKS", "COMPILED_MIN_SAMPLES", "compiled_for", "track", "evaluate",
     "nis_verdict", "track_command",
 ]  # fmt: skip
 
@@ -37,8 +38,11 @@ TRACK_COLUMNS = (
 TRACK_EXTRA_COLUMNS = (
     "vx_mps", "vy_mps", "vz_mps", "std_vx_mps", "std_vy_mps", "std_vz_mps",
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
-    "mag_used",
+    "mag_used", "t_sample_s",
 )  # fmt: skip
+#: ``track(clock=…)``: the file's stamps as the sample times, or the sample clock behind
+#: arrival stamps (:func:`imulib.sample_clock.sample_clock`: a backlog's samples moved back).
+CLOCKS = ("stamps", "sample")
 
 
 #: σ of one magnetometer heading measurement, deg, for ``track(mag=True)``: the largest of the
@@ -83,7 +87,7 @@ def compiled_for(n: int, smooth: bool = False) -> bool:
 def track(
     df, *, zupt="auto", zupt_threshold: float = 3.0, zupt_gate: float | None = ZUPT_GATE_DEFAULT,
     smooth: bool = False, mag: bool = False, calibration=None, attitude_options=None,
-    leak_options=None, position_options=None, compiled=None,
+    leak_options=None, position_options=None, compiled=None, clock: str = "stamps",
 ):  # fmt: skip
     """The chapter's tracker on a log: attitude EKF, gravity removal, Wiener position + ZUPTs.
 
@@ -106,6 +110,11 @@ def track(
         calibrated field's median norm and dip (:func:`imulib.magnetometer.reference_field`).
     calibration : imulib.track_inputs.TrackCalibration, optional
         Applied to the inputs first: the estimate is then in the calibration's (tool) axes.
+    clock : {"stamps", "sample"}
+        The times the filters step by: the file's stamps ``t_s``, or the sample clock behind
+        arrival stamps (:func:`imulib.sample_clock.sample_clock`: the samples of a link's
+        backlog, stamped up to seconds late, moved back onto the sensor's constant rate).
+        Column ``t_sample_s`` has them; ``t_s`` stays the file's stamps.
     attitude_options, leak_options, position_options : dict, optional
         Passed to :func:`imulib.attitude.attitude_ekf`, :func:`leaked_gravity_std`,
         :func:`wiener_position`.
@@ -133,9 +142,16 @@ def track(
         raise ValueError(f"the log has no column(s) {missing}: track needs t_s, accel and gyro")
     if zupt not in ("auto", "off", True, False):
         raise ValueError(f"zupt must be 'auto' or 'off', got {zupt!r}")
-    t = df["t_s"].to_numpy(float)
+    if clock not in CLOCKS:
+        raise ValueError(f"clock must be one of {CLOCKS}, got {clock!r}")
+    stamps = df["t_s"].to_numpy(float)
     f, w = df[list(ACCEL)].to_numpy(float), df[list(GYRO)].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
+    if clock == "sample":
+        sc = sample_clock(stamps)
+        t, info["sample_clock"] = sc.t_s, sc.summary()
+    else:
+        t, info["sample_clock"] = stamps, {"clock": "the file's stamps"}
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
@@ -168,14 +184,15 @@ def track(
     ]  # fmt: skip
     out = pd.DataFrame(
         np.column_stack(
-            [t, att.q, np.degrees(att.tilt_std()), pos.position, pos.position_std,
+            [stamps, att.q, np.degrees(att.tilt_std()), pos.position, pos.position_std,
              pos.x[:, :, 1], pos.std[:, :, 1], np.degrees(heading),
              np.degrees(att.heading_std())]
         ),
         columns=list(TRACK_COLUMNS + TRACK_EXTRA_COLUMNS[:8]),
     )  # fmt: skip
-    for name, flag in zip(TRACK_EXTRA_COLUMNS[8:], flags, strict=True):
+    for name, flag in zip(TRACK_EXTRA_COLUMNS[8:-1], flags, strict=True):
         out[name] = flag.astype(np.int8)
+    out["t_sample_s"] = t
     info["still_share"] = float(flags[0].mean())
     info["zupt_share"] = float(pos.zupt.mean())
     info["zupt_rejected_share"] = float(pos.zupt_rejected.mean())
@@ -223,7 +240,11 @@ def evaluate(df, out, att: AttitudeResult, *, latency_s: float | None = None) ->
     (``df.attrs["truth_renormalised"]``, upstream interpolation across q → −q) are left out.
     ``within_2sigma["tilt"]`` is the share of
     the two horizontal tilt components inside ±2σ of their own σ (95.4 % if the σ is honest).
+    A track on the sample clock (``t_sample_s`` not ``t_s``) is scored against the truth at its
+    sample times (:func:`imulib.truth.on_sample_clock`), and τ is that clock's.
     """
+    if "t_sample_s" in out.columns and not np.array_equal(out["t_sample_s"], df["t_s"]):
+        df = on_sample_clock(df, out["t_sample_s"].to_numpy())
     latency = truth_latency(df) if latency_s is None else latency_s
     q_nav, p_nav = truth_in_nav_frame(df, latency)
     ok = truth_ok(df)
@@ -318,17 +339,24 @@ def track_command(df, *, plot=False, title="", calibration=None, best_shift=True
     summary |= info
     summary["attitude_nis"] = nis_verdict(att.nis, 3)
     has_truth = all(c in df.columns for c in (*TRUTH_QUATERNION, *TRUTH_POSITION))
+    scored = df
     if has_truth:
-        scores = {"file_clock": evaluate(df, out, att, latency_s=0.0)}
-        scores["file_clock"]["clock"] = "the file's own timestamps (shift 0)"
+        on_stamps = np.array_equal(out["t_sample_s"], out["t_s"])
+        if not on_stamps:  # the truth at the sample times, for every score below
+            scored = on_sample_clock(df, out["t_sample_s"].to_numpy())
+        own = "the file's own timestamps" if on_stamps else "the sample clock (t_sample_s)"
+        scores = {"file_clock": evaluate(scored, out, att, latency_s=0.0)}
+        scores["file_clock"]["clock"] = f"{own} (shift 0)"
         if calibration is not None:
             lat = calibration.latency_s
-            scores["calibration_clock"] = evaluate(df, out, att, latency_s=lat)
+            scores["calibration_clock"] = evaluate(scored, out, att, latency_s=lat)
+            measured_on = "the stamps" if calibration.clock == "stamps" else "the sample clock"
             scores["calibration_clock"]["clock"] = (
-                f"truth at t - {lat:.3f} s: the calibration file's latency (other records)"
+                f"truth at t - {lat:.3f} s: the calibration file's latency (other records, "
+                f"measured on {measured_on})"
             )
         if best_shift:
-            shift, rms = scoring.best_shift(df, att.q)
+            shift, rms = scoring.best_shift(scored, att.q)
             scores["best_shift"] = {
                 "shift_s": shift, "tilt_rms_deg": rms,
                 "clock": "the best constant shift in [-0.2, 0.2] s (5 ms grid), fitted against "
@@ -338,7 +366,7 @@ def track_command(df, *, plot=False, title="", calibration=None, best_shift=True
         summary |= headline
         summary["reference"] = REFERENCE
         summary["scores"] = scores
-    figure = _plot_track(out, df if has_truth else None, title) if plot else None
+    figure = _plot_track(out, scored if has_truth else None, title) if plot else None
     return summary, out, figure
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from . import quaternion
 from .columns import GYRO, TRUTH_POSITION, TRUTH_QUATERNION
 
-__all__ = ["truth_latency", "truth_ok", "truth_in_nav_frame"]
+__all__ = ["truth_latency", "truth_ok", "truth_in_nav_frame", "on_sample_clock"]
 
 
 def truth_latency(df, *, max_lag_s: float = 0.3, step_s: float = 0.005) -> float:
@@ -73,3 +73,31 @@ def truth_in_nav_frame(df, latency_s: float = 0.0):
     c, s = np.cos(yaw0), np.sin(yaw0)
     Rz_inv = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     return q_nav, (p - p[0]) @ Rz_inv.T
+
+
+def on_sample_clock(df, t_sample_s):
+    """The record on another clock: ``t_s`` replaced by ``t_sample_s``, the truth taken there.
+
+    The sensor columns belong to the samples and are kept; the truth columns were interpolated
+    to the file's stamps (the robot's clock), so they are taken again at the sample times
+    (:func:`imulib.quaternion.slerp` for the orientation over the samples of
+    :func:`truth_ok`, linear for the position, held at the ends). For
+    :mod:`imulib.sample_clock`: a backlog's samples were taken up to seconds before their
+    stamps. The file's stamps are kept in ``attrs["stamps_s"]``.
+    """
+    t, ok = df["t_s"].to_numpy(float), truth_ok(df)
+    t_new = np.asarray(t_sample_s, float)
+    if t_new.shape != t.shape:
+        raise ValueError(f"{t_new.size} sample times for a record of {t.size} samples")
+    out = df.copy()
+    out["t_s"] = t_new
+    out.attrs["stamps_s"] = t
+    if all(c in df.columns for c in TRUTH_QUATERNION):
+        tq = np.clip(t_new, t[ok][0], t[ok][-1])
+        out[list(TRUTH_QUATERNION)] = quaternion.slerp(
+            t[ok], df[list(TRUTH_QUATERNION)].to_numpy(float)[ok], tq
+        )
+    for c in TRUTH_POSITION:
+        if c in df.columns:
+            out[c] = np.interp(t_new, t, df[c].to_numpy(float))
+    return out

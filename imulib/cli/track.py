@@ -31,6 +31,13 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", help="PNG of tilt σ and position with ±2σ")
     p.add_argument("--smooth", action="store_true", help="fixed-interval (RTS) smoother")
     p.add_argument(
+        "--clock",
+        choices=("stamps", "sample"),
+        default="stamps",
+        help="the filters' times: the file's stamps (default), or the sample clock behind "
+        "arrival stamps (a link's backlog moved back onto the sensor's constant rate)",
+    )
+    p.add_argument(
         "--mag",
         dest="use_mag",
         action="store_true",
@@ -116,10 +123,12 @@ def run(args):
             df, plot=out["output"] is not None, title=Path(args.file).name,
             calibration=calibration, zupt=args.zupt, zupt_threshold=args.zupt_threshold,
             zupt_gate=args.zupt_gate, smooth=args.smooth, mag=args.use_mag, attitude_options=noise,
-            best_shift=args.json,
+            best_shift=args.json, clock=args.clock,
         )  # fmt: skip
         fitted = (
-            track_inputs.fit_calibration(df, str(args.file)) if out["write_calibration"] else None
+            track_inputs.fit_calibration(df, str(args.file), args.clock)
+            if out["write_calibration"]
+            else None
         )
     except ValueError as e:
         raise CliError(f"{args.file}: {e}") from None
