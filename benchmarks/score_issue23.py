@@ -124,7 +124,7 @@ def main(out_path, clock="stamps"):
             row |= {f"{k}_on_stamps_deg": v for k, v in libs_on_stamps[key].items()}
         for mode in ("causal", "smooth"):
             out, att, pos, _ = tracking.track(
-                d, calibration=cal[key], smooth=mode == "smooth",
+                d, calibration=cal[key], smooth=mode == "smooth", clock="stamps",
                 attitude_options=held_out.settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)
@@ -166,12 +166,12 @@ def heading(records, cal, chosen):
         mag_cal, source = _mag_calibration(records, key)
         board_cal = dataclasses.replace(cal[key], mag=mag_cal.to_dict())
         w, f, m = board_cal.apply(*(d[list(c)].to_numpy() for c in columns_used))
-        without = tracking.track(d, calibration=cal[key], attitude_options=options, compiled=True)[
-            1
-        ]
+        without = tracking.track(
+            d, calibration=cal[key], attitude_options=options, compiled=True, clock="stamps"
+        )[1]
         scores[key] = {
             s: scoring.attitude_rms_deg(d, tracking.track(
-                d, calibration=board_cal, mag=True, compiled=True,
+                d, calibration=board_cal, mag=True, compiled=True, clock="stamps",
                 attitude_options=options | {"mag_heading_std": np.radians(s)},
             )[1].q)
             for s in MAG_GRID_DEG
@@ -215,7 +215,7 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
         nees[key] = {}
         for s in grid:
             out, att, _, _ = tracking.track(
-                d, calibration=cal[key], leak_options={"scale_std": s},
+                d, calibration=cal[key], leak_options={"scale_std": s}, clock="stamps",
                 attitude_options=held_out.settings(gn, an, gate), compiled=True,
             )  # fmt: skip
             ev = tracking.evaluate(d, out, att, latency_s=cal[key].latency_s)

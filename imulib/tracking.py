@@ -12,6 +12,7 @@ import pandas as pd
 
 from . import quaternion, scoring
 from .attitude import AttitudeResult, attitude_ekf, tilt_error
+from .bursts import burst_structure
 from .columns import ACCEL, GYRO, MAG, TRUTH_POSITION, TRUTH_QUATERNION
 from .magnetometer import MagCalibration, fit_ellipsoid, reference_field
 from .navigation import leaked_gravity_std, nav_acceleration, smooth_position, wiener_position
@@ -40,9 +41,11 @@ TRACK_EXTRA_COLUMNS = (
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
     "mag_used", "t_sample_s",
 )  # fmt: skip
-#: ``track(clock=…)``: the file's stamps as the sample times, or the sample clock behind
-#: arrival stamps (:func:`imulib.sample_clock.sample_clock`: a backlog's samples moved back).
-CLOCKS = ("stamps", "sample")
+#: ``track(clock=…)``: the file's stamps as the sample times; the sample clock behind arrival
+#: stamps (:func:`imulib.sample_clock.sample_clock`: a backlog's samples moved back); or
+#: "auto": the sample clock where the stamps are arrival stamps
+#: (:func:`imulib.bursts.burst_structure`), else the stamps.
+CLOCKS = ("auto", "stamps", "sample")
 
 
 #: σ of one magnetometer heading measurement, deg, for ``track(mag=True)``: the largest of the
@@ -87,7 +90,7 @@ def compiled_for(n: int, smooth: bool = False) -> bool:
 def track(
     df, *, zupt="auto", zupt_threshold: float = 3.0, zupt_gate: float | None = ZUPT_GATE_DEFAULT,
     smooth: bool = False, mag: bool = False, calibration=None, attitude_options=None,
-    leak_options=None, position_options=None, compiled=None, clock: str = "stamps",
+    leak_options=None, position_options=None, compiled=None, clock: str = "auto",
 ):  # fmt: skip
     """The chapter's tracker on a log: attitude EKF, gravity removal, Wiener position + ZUPTs.
 
@@ -110,11 +113,16 @@ def track(
         calibrated field's median norm and dip (:func:`imulib.magnetometer.reference_field`).
     calibration : imulib.track_inputs.TrackCalibration, optional
         Applied to the inputs first: the estimate is then in the calibration's (tool) axes.
-    clock : {"stamps", "sample"}
+    clock : {"auto", "stamps", "sample"}
         The times the filters step by: the file's stamps ``t_s``, or the sample clock behind
         arrival stamps (:func:`imulib.sample_clock.sample_clock`: the samples of a link's
         backlog, stamped up to seconds late, moved back onto the sensor's constant rate).
-        Column ``t_sample_s`` has them; ``t_s`` stays the file's stamps.
+        "auto" (the default): the sample clock where the stamps are a wireless link's
+        (:func:`imulib.bursts.burst_structure`), unless it refuses them (lost samples: then the
+        stamps, and ``info["sample_clock"]["note"]`` says why). On the 14 robot recordings,
+        every one bursty, it halves the held-out position NEES's excess and brings the tilt NEES
+        inside its bounds (``benchmarks/score_issue23.py --clock sample``). Column
+        ``t_sample_s`` has the times; ``t_s`` stays the file's stamps.
     attitude_options, leak_options, position_options : dict, optional
         Passed to :func:`imulib.attitude.attitude_ekf`, :func:`leaked_gravity_std`,
         :func:`wiener_position`.
@@ -147,11 +155,7 @@ def track(
     stamps = df["t_s"].to_numpy(float)
     f, w = df[list(ACCEL)].to_numpy(float), df[list(GYRO)].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
-    if clock == "sample":
-        sc = sample_clock(stamps)
-        t, info["sample_clock"] = sc.t_s, sc.summary()
-    else:
-        t, info["sample_clock"] = stamps, {"clock": "the file's stamps"}
+    t, info["sample_clock"] = _sample_times(stamps, clock)
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
@@ -199,6 +203,23 @@ def track(
     if mag:
         info["mag"]["used_share"] = float(att.mag_used.mean())
     return out, att, pos, info
+
+
+def _sample_times(stamps, clock):
+    """The times :func:`track` steps by, and what was decided (its ``clock`` argument)."""
+    stamped = {"used": "stamps", "clock": "the file's stamps"}
+    if clock == "auto":
+        if burst_structure(np.diff(stamps)) is None:
+            return stamps, stamped | {"clock": "the file's stamps (not a link's arrival stamps)"}
+        try:
+            sc = sample_clock(stamps)
+        except ValueError as e:
+            return stamps, stamped | {"note": f"no sample clock: {e}"}
+    elif clock == "sample":
+        sc = sample_clock(stamps)
+    else:
+        return stamps, stamped
+    return sc.t_s, {"used": "sample"} | sc.summary()
 
 
 def _calibrated_field(mag, accel, calibration):

@@ -127,18 +127,34 @@ def test_the_sample_clock_undoes_the_backlog_of_mpu6050rm3100_path1(mpu6050_path
     # of its time. Measured with track's defaults, each run at its own best clock shift against
     # the tool: 4.97° on the stamps, 3.21° on the sample clock. Asserted: at most 0.75 × .
     df = mpu6050_path1
-    stamps, _, _, _ = tracking.track(df)
+    stamps, att_stamps, _, _ = tracking.track(df, clock="stamps")
     sample, att, _, info = tracking.track(df, clock="sample")
     np.testing.assert_array_equal(sample["t_s"], df["t_s"])  # t_s stays the file's stamps
     clock = sample_clock(df["t_s"].to_numpy())
     np.testing.assert_array_equal(sample["t_sample_s"], clock.t_s)
     assert info["sample_clock"]["samples_moved"] == clock.moved.sum() > 300
-    on_stamps = scoring.best_shift(df, tracking.track(df)[1].q)[1]
+    on_stamps = scoring.best_shift(df, att_stamps.q)[1]
     on_clock = scoring.best_shift(truth.on_sample_clock(df, clock.t_s), att.q)[1]
     assert on_clock < 0.75 * on_stamps
     np.testing.assert_array_equal(stamps["t_sample_s"], stamps["t_s"])
+    # the default, "auto", takes the sample clock here: the stamps are a link's (bursty)
+    auto = tracking.track(df)[0]
+    np.testing.assert_array_equal(auto["t_sample_s"], clock.t_s)
     with pytest.raises(ValueError, match="clock must be one of"):
         tracking.track(df, clock="arrival")
+
+
+def test_auto_keeps_the_stamps_of_a_record_on_its_own_clock_and_says_why_not():
+    from imulib.tracking import _sample_times
+
+    t = 0.01 * np.arange(3000)
+    times, info = _sample_times(t, "auto")
+    assert times is t and info["used"] == "stamps" and "not a link's" in info["clock"]
+    _, stamps = link(3000, stall=(0, 300))
+    kept = np.r_[0:2000, 2030:3000]  # lost samples: auto falls back to the stamps, and says so
+    times, info = _sample_times(stamps[kept], "auto")
+    assert info["used"] == "stamps" and "constant-rate clock" in info["note"]
+    np.testing.assert_array_equal(times, stamps[kept])
 
 
 def test_track_clock_option_on_the_command_line(tmp_path):

@@ -32,10 +32,11 @@ def add_parser(sub) -> None:
     p.add_argument("--smooth", action="store_true", help="fixed-interval (RTS) smoother")
     p.add_argument(
         "--clock",
-        choices=("stamps", "sample"),
-        default="stamps",
-        help="the filters' times: the file's stamps (default), or the sample clock behind "
-        "arrival stamps (a link's backlog moved back onto the sensor's constant rate)",
+        choices=("auto", "stamps", "sample"),
+        default="auto",
+        help="the filters' times: the file's stamps, or the sample clock behind arrival stamps "
+        "(a link's backlog moved back onto the sensor's constant rate); auto (default): the "
+        "sample clock where the stamps are a wireless link's",
     )
     p.add_argument(
         "--mag",
@@ -126,7 +127,7 @@ def run(args):
             best_shift=args.json, clock=args.clock,
         )  # fmt: skip
         fitted = (
-            track_inputs.fit_calibration(df, str(args.file), args.clock)
+            track_inputs.fit_calibration(df, str(args.file), summary["sample_clock"]["used"])
             if out["write_calibration"]
             else None
         )
@@ -140,6 +141,12 @@ def run(args):
         write_csv(outputs, table, out["csv"], index=False)
         if figure is not None:
             save_figure(outputs, figure, out["output"])
+    clock = summary["sample_clock"]
+    if not args.quiet and (clock.get("samples_moved") or "note" in clock):
+        print("imulib: " + (clock.get("note") or (
+            f"sample clock: {clock['samples_moved']} samples of a link's backlog moved back by "
+            f"up to {clock['largest_move_s']:.2f} s (--clock stamps keeps the file's stamps)"
+        )), file=sys.stderr)  # fmt: skip
     if not summary["attitude_nis"]["fits"]:
         print(f"imulib: {summary['attitude_nis']['verdict']}", file=sys.stderr)
     if args.json:
