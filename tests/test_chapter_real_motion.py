@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from imulib import attitude
+from imulib import attitude, navigation
 from imulib.chapters import real_motion as rm
 from imulib.columns import ACCEL, GYRO
 from imulib.reference_calibration import MountingChange
@@ -73,6 +73,14 @@ def test_robot_speed_of_a_straight_line_on_irregular_stamps():
     t = np.cumsum(np.r_[0.0, RNG.uniform(0.002, 0.078, 300)])
     p = np.outer(t, [0.09, -0.12, 0.0])  # 0.15 m/s, the robot's speed of the data card
     assert rm.robot_speed(t, p) == pytest.approx(np.full(t.size, 0.15))
+
+
+def test_robot_angular_speed_of_a_constant_rotation_on_irregular_stamps():
+    # A constant rate about a fixed axis turns by ω·Δt between any two samples, so the ratio is
+    # exact (to the arccos of the angle, 1e-9 rad/s here) wherever the window fits.
+    t = np.cumsum(np.r_[0.0, RNG.uniform(0.002, 0.02, 500)])
+    q = attitude.quat_exp(np.outer(t, [0.0, 0.6, 0.8]) * 0.7)  # 0.7 rad/s
+    assert rm.robot_angular_speed(t, q) == pytest.approx(np.full(t.size, 0.7), abs=1e-6)
 
 
 def test_end_of_linear_segment_is_the_last_sample_before_a_2_degree_turn():
@@ -215,6 +223,42 @@ def test_the_monte_carlo_figure_counts_pairs_below_inside_and_above_the_goal():
     bars = fig.axes[1].patches
     heights = [b.get_height() for b in bars]
     assert heights == [2.0, 2.0, 2.0, 1, 2, 1]  # the model's mean counts, then the robot's
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_a_session_on_its_sample_clock_moves_each_backlog_and_measures_again():
+    # The three MPU9150 paths (each one's cross-path calibration comes from the other two).
+    records = {("MPU9150", n): rm.datasets.load(f"robot-mpu9150-path{n}") for n in (1, 3, 4)}
+    latency = {k: 0.09 for k in records}
+    session = rm.RealMotion(
+        records, latency, rm.cross_path_calibration(records, latency, 0.1), ekf={},
+        bias0_std=0.003, position={},
+    )  # fmt: skip
+    clocked = session.on_sample_clock(0.1)
+    for key, d in records.items():
+        clock = clocked.clocks[key]
+        np.testing.assert_array_equal(clocked.records[key]["t_s"], clock.t_s)
+        np.testing.assert_array_equal(clocked.records[key]["gx_rads"], d["gx_rads"])
+        assert clock.moved.sum() > 200  # the backlog of each record's start (chapter 6: 249-377)
+        # the latency is measured again on the new clock, on the cross-correlation's 5 ms grid
+        assert clocked.latency[key] == pytest.approx(navigation.truth_latency(clocked.records[key]))
+    assert session.records[key] is d and clocked.ekf is session.ekf  # the session is untouched
+
+
+def test_the_sample_clock_figure_draws_every_record_and_the_three_rates():
+    from imulib.chapters.real_motion_plots import plot_sample_clock
+    from imulib.sample_clock import sample_clock
+
+    t = 0.01 * np.arange(2000) + RNG.uniform(0.0, 0.004, 2000)  # in order: jitter < 10 ms
+    t[:100] = t[100] + 0.0025 * np.arange(-100, 0)  # a backlog delivered at 400 Hz
+    clocks = {("A", 1): sample_clock(t), ("A", 2): sample_clock(t + 1.0), ("B", 1): sample_clock(t)}
+    rates = {k: (t - t[0], np.ones_like(t)) for k in ("stamps", "sample clock", "robot")}
+    fig = plot_sample_clock(clocks, ("A", 1), rates)
+    ax1, ax2 = fig.axes
+    assert len(ax1.lines) == 2 * len(clocks) and len(ax2.lines) == 3
+    assert [t.get_text() for t in ax1.get_legend().get_texts()] == ["A", "B"]  # one per board
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -27,13 +27,15 @@ import numpy as np
 from .. import attitude, datasets, navigation
 from ..columns import ACCEL, GYRO, TRUTH_QUATERNION
 from ..reference_calibration import gyro_against_reference, mounting_change, specific_force_windows
+from ..sample_clock import sample_clock
+from ..truth import on_sample_clock
 from ..units import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "LIBRARIES", "RealMotion", "record_name", "load_records", "cross_path_calibration",
     "specific_force_by_board", "mounting_spread", "integrate_gyro", "angle_between_deg",
     "direction_angle_deg",
-    "up_vectors", "up_error_deg", "tilt_rms", "rms_max", "robot_speed",
+    "up_vectors", "up_error_deg", "tilt_rms", "rms_max", "robot_angular_speed", "robot_speed",
     "end_of_linear_segment", "band_shares", "run_library", "summary",
 ]  # fmt: skip
 
@@ -154,6 +156,18 @@ def rms_max(e) -> tuple[float, float]:
     """RMS and maximum of the angle of (N, 2) tilt errors in radians, in degrees."""
     a = np.degrees(np.linalg.norm(e, axis=1))
     return np.sqrt(np.mean(a**2)), a.max()
+
+
+def robot_angular_speed(t, q_true, half_window_s: float = 0.05) -> np.ndarray:
+    """The robot's angular speed, rad/s, from its orientations: the angle turned between the
+    samples ``half_window_s`` before and after each one, over their time apart (as
+    :func:`imulib.truth.truth_latency` differentiates the truth; the robot's own samples are
+    ~15 Hz, so neighbouring sensor samples are too close). For figures, not scores."""
+    t, q = np.asarray(t, float), np.asarray(q_true, float)
+    lo = np.clip(np.searchsorted(t, t - half_window_s), 0, t.size - 1)
+    hi = np.clip(np.searchsorted(t, t + half_window_s), 0, t.size - 1)
+    span = np.maximum(t[hi] - t[lo], np.finfo(float).tiny)
+    return np.radians(angle_between_deg(q[hi], q[lo])) / span
 
 
 def robot_speed(t, p_true) -> np.ndarray:
@@ -295,6 +309,9 @@ class RealMotion:
         ``{(board, n): MountingChange}``; with ``tau`` it defines :meth:`sensor_attitude`.
     tau : float, optional
         The spread of mountings between recordings, rad (:func:`mounting_spread`).
+    clocks : dict, optional
+        ``{(board, n): SampleClock}`` when the records are on their sample clocks
+        (:meth:`on_sample_clock`).
     """
 
     records: dict
@@ -305,6 +322,7 @@ class RealMotion:
     position: dict
     moved: dict | None = None
     tau: float | None = None
+    clocks: dict | None = None
     _ekf_runs: dict = field(default_factory=dict, repr=False)
     _library_runs: dict = field(default_factory=dict, repr=False)
 
@@ -319,6 +337,30 @@ class RealMotion:
         }
         self.tau = mounting_spread(self.moved)
         return self.moved
+
+    def on_sample_clock(self, window_s: float) -> RealMotion:
+        """The same session with every record on its sample clock.
+
+        Each record's times become :func:`imulib.sample_clock.sample_clock`'s (a link's
+        backlog moved back onto the sensor's constant rate), its truth is taken at them
+        (:func:`imulib.truth.on_sample_clock`), and its latency and cross-path calibration are
+        measured again on that clock; the filter settings are this session's.
+
+        Returns
+        -------
+        RealMotion
+            With ``clocks``: ``{(board, n): SampleClock}``.
+        """
+        clocks = {
+            key: sample_clock(d["t_s"].to_numpy(), source=record_name(*key))
+            for key, d in self.records.items()
+        }
+        records = {key: on_sample_clock(d, clocks[key].t_s) for key, d in self.records.items()}
+        latency = {key: navigation.truth_latency(d) for key, d in records.items()}
+        return RealMotion(
+            records, latency, cross_path_calibration(records, latency, window_s), self.ekf,
+            self.bias0_std, self.position, clocks=clocks,
+        )  # fmt: skip
 
     def inputs(self, board: str, n: int, calibrated: bool = True):
         """Times, gyro and accelerometer of a record, raw or corrected by its cross-path

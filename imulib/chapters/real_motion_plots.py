@@ -16,6 +16,7 @@ __all__ = [
     "plot_monte_carlo",
     "plot_still_detector",
     "plot_held_out",
+    "plot_sample_clock",
 ]
 
 
@@ -260,7 +261,11 @@ def plot_still_detector(t, speed, calls: dict, scores, title: str, still_mps: fl
     return fig
 
 
-def plot_held_out(held_out, libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion")):
+def plot_held_out(
+    held_out,
+    libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion"),
+    title="held out: each board's setting chosen on the other boards",
+):
     """Held-out tilt RMS per record: the EKF and its smoother against each library.
 
     Parameters
@@ -269,6 +274,8 @@ def plot_held_out(held_out, libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion
         :func:`imulib.chapters.held_out.table` (one row a record).
     libraries : sequence of str
         The library columns drawn (``"<name> (deg)"``).
+    title : str
+        Of the left panel.
 
     Left: each record's tilt RMS (deg), the libraries as thin marks, their best as a cross,
     the causal EKF and the smoother; a library far off the scale is written at the edge.
@@ -294,7 +301,7 @@ def plot_held_out(held_out, libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion
     ax1.set_xlim(0, right)
     ax1.set_yticks(y, files)
     ax1.set_xlabel("tilt RMS against the tool, each at its best clock shift [deg]")
-    ax1.set_title("held out: each board's setting chosen on the other boards", fontsize=10)
+    ax1.set_title(title, fontsize=10)
     ax2.plot(rows["EKF / best"], y, "o", color="k", ms=5, label="EKF / best library")
     ax2.plot(rows["smoothed / best"], y, "o", mfc="none", color="C0", ms=7,
              label="smoothed / best library")  # fmt: skip
@@ -306,5 +313,55 @@ def plot_held_out(held_out, libraries=("Madgwick", "Mahony", "ahrs EKF", "Fusion
         ax.grid(axis="x", lw=0.4, alpha=0.5)
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=4 if ax is ax1 else 2,
                   fontsize=8, frameon=False)  # fmt: skip
+    fig.tight_layout()
+    return fig
+
+
+def plot_sample_clock(clocks: dict, show, rates: dict, first_s: float = 6.0):
+    """The link's backlog: how late the stamps are, and what that does to one rotation.
+
+    Parameters
+    ----------
+    clocks : dict
+        ``{(board, n): SampleClock}`` (:func:`imulib.sample_clock.sample_clock`).
+    show : tuple
+        The record of the right panel.
+    rates : dict
+        For ``show``: ``"stamps"`` and ``"sample clock"`` → (t, |ω| deg/s) of the gyro on each
+        clock, and ``"robot"`` → (t, deg/s) of the truth at the sample clock's latency; t from
+        the file's first stamp (the sample clock starts before it).
+    first_s : float
+        How much of each record the left panel shows, s.
+
+    Left: each record's delay of its stamps above the line under them (log scale), its delay
+    limit as a tick at the right; the moved samples are above it. Right: the gyro's angular
+    speed on the stamps and on the sample clock against the robot's.
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.4))
+    boards = list(dict.fromkeys(b for b, _ in clocks))
+    for (board, n), c in clocks.items():
+        t = c.stamps_s - c.stamps_s[0]
+        keep = t <= first_s
+        colour = f"C{boards.index(board)}"
+        delay = np.maximum(c.stamps_s - c.line_s, 1e-4)[keep]
+        ax1.plot(t[keep], delay, lw=0.7, color=colour,
+                 label=board if n == min(m for b, m in clocks if b == board) else None)  # fmt: skip
+        ax1.plot(first_s, c.delay_limit_s, "<", color=colour, ms=4)
+    ax1.set_yscale("log")
+    ax1.set_xlabel("time from the first stamp [s]")
+    ax1.set_ylabel("stamp − line under the stamps [s]")
+    ax1.set_title("every record starts with a backlog (◁: each one's delay limit)", fontsize=10)
+    ax1.legend(fontsize=8, frameon=False)
+    for (name, (t, rate)), style in zip(rates.items(), ("C3-", "C0-", "k--"), strict=True):
+        ax2.plot(t, rate, style, lw=1.0 if name != "robot" else 1.2, label=name)
+    ax2.set_xlim(-first_s / 2, first_s / 2)
+    ax2.set_ylim(0, 1.3 * max(np.max(r[(t > -first_s / 2) & (t < first_s / 2)])
+                              for t, r in rates.values()))  # fmt: skip
+    ax2.set_xlabel("time from the first stamp [s]")
+    ax2.set_ylabel("angular speed [deg/s]")
+    ax2.set_title(f"{show[0]} path {show[1]}: its first rotation", fontsize=10)
+    ax2.legend(fontsize=8, frameon=False)
+    for ax in (ax1, ax2):
+        ax.grid(lw=0.4, alpha=0.5)
     fig.tight_layout()
     return fig
