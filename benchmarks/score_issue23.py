@@ -29,7 +29,8 @@ cores, the EKF compiled); the committed JSON is the run the closing note of issu
 sample clock (``imulib track --clock sample``: a link's backlog moved back; every filter and the
 truth on that clock, and the libraries on the file's stamps too, ``*_on_stamps_deg``). Then
 ``… --vertical benchmarks/score_issue23.json benchmarks/score_issue23_vertical.json``: the
-vertical error model's σ by the same folds (:func:`vertical`).
+vertical error model's σ by the same folds (:func:`vertical`; with ``--clock sample`` after the
+two files, on the sample clock).
 """
 
 from __future__ import annotations
@@ -201,11 +202,11 @@ def heading(records, cal, chosen):
     return {"rows": out, "goal": goal}
 
 
-def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
+def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1), clock="stamps"):
     """The vertical error model by leave-one-board-out: the σ of the accelerometer scale error
     that leaks g into z (``leaked_gravity_std(scale_std=…)``), chosen on the other boards'
     files by mean |ln NEES_z| (0 when the σ is honest), with each file's σ_g, σ_a of ``main``."""
-    records, cal = _records_and_calibration()
+    records, cal = _records_and_calibration(clock)
     with open(scored_path) as fh:
         chosen = {r["file"]: (r["sigma_g"], r["sigma_a"], r.get("accel_gate_deg", 0.0))
                   for r in json.load(fh)["rows"]}  # fmt: skip
@@ -237,6 +238,6 @@ def vertical(scored_path, out_path, grid=(0.01, 0.03, 0.1)):
 
 if __name__ == "__main__":
     if sys.argv[1] == "--vertical":
-        vertical(sys.argv[2], sys.argv[3])
+        vertical(sys.argv[2], sys.argv[3], clock="sample" if "--clock" in sys.argv else "stamps")
     else:
         main(sys.argv[1], *(["sample"] if sys.argv[2:] == ["--clock", "sample"] else []))
