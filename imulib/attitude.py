@@ -94,7 +94,7 @@ __all__ = [
 
 def skew(v) -> np.ndarray:
     """The cross-product matrix [v]×, so that [v]× u = v × u."""
-    x, y, z = v
+    x, y, z = np.asarray(v, float).tolist()
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
@@ -232,6 +232,16 @@ class AttitudeResult:
 _EYE3 = np.eye(3)
 #: Identities of the two error-state sizes: [δθ, δb, δβ] and with δM.
 _EYE_ERROR_STATE = {9: np.eye(9), 18: np.eye(18)}
+#: The diagonal of F's −I Δt block (∂δθ/∂δb: rows 0-2, columns 3-5), written by index.
+_BIAS_BLOCK_DIAGONAL = (np.arange(3), np.arange(3, 6))
+#: H's constant part, ∂h/∂δβ = I, per error-state size (a step writes the rest into a copy).
+_H_CONSTANT = {n: np.eye(3, n, 6) for n in (9, 18)}
+
+
+def _rotate(q, dq):
+    """q ⊗ dq, normalised (a product of unit quaternions has unit length only to rounding)."""
+    q = quaternion.multiply_single(q, dq)
+    return q / math.sqrt(q @ q)
 
 
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
@@ -245,12 +255,11 @@ def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gy
     dq = quaternion.exp_single(rate * dt)
     F = _EYE_ERROR_STATE[n].copy()
     F[:3, :3] = quaternion.matrix_single(dq).T
-    F[:3, 3:6] = -dt * _EYE3
+    F[_BIAS_BLOCK_DIAGONAL] = -dt
     angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
     Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3
                 + [0.0] * (n - 9))  # fmt: skip
-    q = quaternion.multiply_single(q, dq)
-    return q / np.linalg.norm(q), b, core.propagate(P, F, Q), F, Q
+    return _rotate(q, dq), b, core.propagate(P, F, Q), F, Q
 
 
 def accel_model(q, g_mps2, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
@@ -261,14 +270,12 @@ def accel_model(q, g_mps2, accel_bias=(0.0, 0.0, 0.0), accel_scale=None):
     """
     gravity = g_mps2 * quaternion.matrix_single(q)[2]  # g_s = R^T g e_z: the third row of R
     if accel_scale is None:
-        H = np.zeros((3, 9))
+        H = _H_CONSTANT[9].copy()
         H[:, :3] = skew(gravity)
-        H[:, 6:] = _EYE3
         return gravity + accel_bias, H
     scale = np.eye(3) + accel_scale
-    H = np.zeros((3, 18))
+    H = _H_CONSTANT[18].copy()
     H[:, :3] = scale @ skew(gravity)
-    H[:, 6:9] = _EYE3
     H[:, 9:] = np.kron(np.eye(3), gravity)  # dh_i / dM_ij = g_s,j
     return scale @ gravity + accel_bias, H
 
@@ -290,10 +297,9 @@ def update(q, b, beta, M, P, f, accel_noise, g_mps2, gate_cos=None):
 
 def _inject(q, b, beta, M, dx):
     """The error state δx into the nominal one: q ⊗ Exp(δθ), b + δb, β + δβ, M + δM."""
-    q = quaternion.multiply_single(q, quaternion.exp_single(dx[:3]))
     if M is not None:
         M = M + dx[9:].reshape(3, 3)
-    return q / np.linalg.norm(q), b + dx[3:6], beta + dx[6:9], M
+    return _rotate(q, quaternion.exp_single(dx[:3])), b + dx[3:6], beta + dx[6:9], M
 
 
 def heading_model(q, mag):
@@ -500,9 +506,9 @@ def _run_reference(t, omega, f, mag, q, P, s, out):
     b, beta = np.zeros(3), np.zeros(3)
     M = np.zeros((3, 3)) if P.shape[0] == 18 else None
     keep = out["q_prior"].shape[0] > 0
+    noise = (s["gyro_noise"], s["bias_walk"], s["accel_bias_walk"], s["gyro_scale_std"])
     for k in range(t.size):
         if k:  # the rate measured at sample k-1 holds over [t_{k-1}, t_k] (zero-order hold)
-            noise = (s["gyro_noise"], s["bias_walk"], s["accel_bias_walk"], s["gyro_scale_std"])
             q, b, P, F, _ = propagate(q, b, P, omega[k - 1], t[k] - t[k - 1], *noise)
             if keep:
                 out["q_prior"][k], out["P_prior"][k], out["F"][k] = q, P, F

@@ -179,18 +179,25 @@ def slerp(t_knots, q_knots, t_query) -> np.ndarray:
     return multiply(q_knots[k], exp(tau[:, None] * step[k]))
 
 
+def _floats(a) -> list:
+    """One quaternion or vector as Python floats: the ``*_single`` functions compute on these,
+    as the arithmetic of NumPy scalars costs about three times that of floats."""
+    return np.asarray(a, float).tolist()
+
+
 def multiply_single(p, q) -> np.ndarray:
     """:func:`multiply` of two single quaternions (the per-sample path, same formula)."""
-    return np.array(_product(*p, *q))
+    return np.array(_product(*_floats(p), *_floats(q)))
 
 
 def exp_single(v) -> np.ndarray:
     """:func:`exp` of one rotation vector (the per-sample path, same formula)."""
-    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    vx, vy, vz = _floats(v)
+    angle = math.sqrt(vx * vx + vy * vy + vz * vz)
     k = math.sin(0.5 * angle) / angle if angle > _SMALL_ANGLE else 0.5
-    return np.array(_exp_parts(math.cos(0.5 * angle), k, v[0], v[1], v[2]))
+    return np.array(_exp_parts(math.cos(0.5 * angle), k, vx, vy, vz))
 
 
 def matrix_single(q) -> np.ndarray:
     """:func:`matrix` of one quaternion (the per-sample path, same formula)."""
-    return np.array(_matrix_rows(*q))
+    return np.array(_matrix_rows(*_floats(q)))
