@@ -49,6 +49,7 @@ import pandas as pd
 from . import columns, quaternion
 from .errors import LogFormatError
 from .inputs import STDIN, open_input
+from .matfile import read_numeric
 from .sampling import JUMP_FACTOR, describe_sampling
 from .units import RAD_PER_DEG, STANDARD_GRAVITY_MPS2
 
@@ -129,10 +130,8 @@ def _quaternion_norms(q, norm, usable):
 
 
 def _load(path) -> dict:
-    """The variables of a MATLAB v5 file (scipy) or v7.3 file (HDF5, h5py), by name."""
-    from scipy.io import loadmat  # lazy, as h5py below: only a .mat file needs them
-    from scipy.io.matlab import MatReadError
-
+    """The variables of a MATLAB v5 file (imulib.matfile, else scipy) or v7.3 file (HDF5,
+    h5py), by name."""
     fh, size = open_input(path)  # a regular file, never a FIFO or device
     with fh:
         if size == 0:
@@ -143,6 +142,16 @@ def _load(path) -> dict:
             return _load_v73(path, fh)
         if head.startswith(b"\x89HDF"):
             return _load_v73(path, fh)
+        try:  # plain matrices (the robot recordings'): without importing SciPy
+            mat = read_numeric(fh.read(), _VARIABLES + _OPTIONAL)
+        except OSError:
+            mat = None  # loadmat meets it again and reports it
+        if mat is not None:
+            return mat
+        fh.seek(0)
+        from scipy.io import loadmat  # lazy, as h5py below: the rest of the v5 format
+        from scipy.io.matlab import MatReadError
+
         try:
             return loadmat(fh, variable_names=_VARIABLES + _OPTIONAL)
         except (ValueError, OSError, TypeError, MatReadError, NotImplementedError) as e:

@@ -36,9 +36,17 @@ import numpy as np
 __all__ = ["propagate", "predict", "update_covariance", "innovation", "correct", "update"]
 
 
+def _product(P):
+    """The matrix product for the shape of P: ``np.dot`` for one matrix (the same BLAS call as
+    ``@``, whose dispatch costs half as much again on the filters' 9 × 9 matrices: a third of
+    the EKF's update), ``np.matmul`` for a stack of them."""
+    return np.dot if P.ndim == 2 else np.matmul
+
+
 def propagate(P, F, Q) -> np.ndarray:
     """P⁻ = F P Fᵀ + Q (thesis eq. 4.9)."""
-    return F @ P @ F.mT + Q
+    mul = _product(P)
+    return mul(mul(F, P), F.mT) + Q
 
 
 def predict(x, P, F, Q):
@@ -79,14 +87,14 @@ def _inverse(S: np.ndarray) -> np.ndarray:
 def _rows_times(v, A):
     """Each row of v times the matrix A (shared) or its own matrix (A (..., k, l))."""
     if A.ndim == 2:
-        return v @ A
+        return v.dot(A)  # np.dot: see _product
     return (v[..., None, :] @ A)[..., 0, :]
 
 
 def _nis(nu, S_inv):
     """νᵀ S⁻¹ ν of each row of ν."""
     if nu.ndim == 1:  # one filter, one innovation vector
-        return nu @ S_inv @ nu
+        return nu.dot(S_inv).dot(nu)
     return (_rows_times(nu, S_inv) * nu).sum(axis=-1)
 
 
@@ -95,14 +103,15 @@ def update_covariance(P_prior, H, R, I):
 
     ``I`` is the n × n identity (passed in so that a loop builds it once).
     """
-    PHT = P_prior @ H.T
-    S = H @ PHT + R
+    mul = _product(P_prior)
+    PHT = mul(P_prior, H.T)
+    S = mul(H, PHT) + R
     # S is small and well conditioned (R is positive definite): an explicit inverse is as
     # accurate as a solve here, and it is reused for the NIS.
     S_inv = _inverse(S)
-    K = PHT @ S_inv
-    IKH = I - K @ H
-    P = IKH @ P_prior @ IKH.mT + K @ R @ K.mT
+    K = mul(PHT, S_inv)
+    IKH = I - mul(K, H)
+    P = mul(mul(IKH, P_prior), IKH.mT) + mul(mul(K, R), K.mT)
     return (P + P.mT) * 0.5, K, S, S_inv
 
 
