@@ -241,7 +241,7 @@ _H_CONSTANT = {n: np.eye(3, n, 6) for n in (9, 18)}
 def _rotate(q, dq):
     """q ⊗ dq, normalised (a product of unit quaternions has unit length only to rounding)."""
     q = quaternion.multiply_single(q, dq)
-    return q / math.sqrt(q @ q)
+    return q / math.sqrt(q.dot(q))  # .dot: half the call cost of @ (as in imulib.kalman.core)
 
 
 def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gyro_scale_std=0.0):
@@ -256,7 +256,7 @@ def propagate(q, b, P, omega, dt, gyro_noise, bias_walk, accel_bias_walk=0.0, gy
     F = _EYE_ERROR_STATE[n].copy()
     F[:3, :3] = quaternion.matrix_single(dq).T
     F[_BIAS_BLOCK_DIAGONAL] = -dt
-    angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate @ rate)) * dt
+    angle_var = (gyro_noise**2 + gyro_scale_std**2 * float(rate.dot(rate))) * dt
     Q = np.diag([angle_var] * 3 + [bias_walk**2 * dt] * 3 + [accel_bias_walk**2 * dt] * 3
                 + [0.0] * (n - 9))  # fmt: skip
     return _rotate(q, dq), b, core.propagate(P, F, Q), F, Q
@@ -290,7 +290,7 @@ def update(q, b, beta, M, P, f, accel_noise, g_mps2, gate_cos=None):
     h, H = accel_model(q, g_mps2, beta, M)
     if gate_cos is not None and f @ h < gate_cos * math.sqrt((f @ f) * (h @ h)):
         return q, b, beta, M, P, math.nan
-    var = accel_noise**2 + (math.sqrt(f @ f) - g_mps2) ** 2
+    var = accel_noise**2 + (math.sqrt(f.dot(f)) - g_mps2) ** 2
     dx, P, _, _, nis = core.correct(None, P, f - h, H, var * _EYE3, _EYE_ERROR_STATE[P.shape[0]])
     return (*_inject(q, b, beta, M, dx), P, float(nis))
 
