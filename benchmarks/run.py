@@ -650,7 +650,8 @@ def track_cases():
       the two filters' tilt-RMS difference relative to Fusion's (file clock, tool truth).
       ``reference_loop_s``: the same filter as the Python loop over its step functions.
     * ``track-command``: the whole ``imulib track`` (a fresh ``python -m imulib`` process,
-      imports included) against the goal of 1 s, numba's cache warm (one untimed run first);
+      imports included) against the goal of 1 s, numba's and Python's bytecode caches warm
+      (one untimed run first, which may write bytecode whatever the environment says);
       ``cold_s``: one run with an empty numba cache (NUMBA_CACHE_DIR), which compiles.
     """
     import imufusion
@@ -703,7 +704,10 @@ def track_cases():
 
     with tempfile.TemporaryDirectory() as cache:
         cold = command(os.environ | {"NUMBA_CACHE_DIR": cache})
-    command()  # warms numba's own cache
+    # warms numba's own cache, and Python's bytecode cache as any installation has it after a
+    # first run (an environment with PYTHONDONTWRITEBYTECODE would compile imulib's modules
+    # at every start: 0.05-0.1 s)
+    command({k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"})
     times = [command() for _ in range(5)]
     out.unlink()
     rows.append(row("track-command", t.size, min(times), 1.0, 0.0,

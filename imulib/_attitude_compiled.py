@@ -1,7 +1,7 @@
 """The attitude error-state EKF's per-sample loop, compiled (what ``attitude_ekf`` runs).
 
 Every step depends on the one before, so the recursion cannot be vectorised, and in NumPy each
-sample costs some thirty tiny array calls (≈ 110 µs). This module is the same recursion as
+sample costs some thirty tiny array calls (≈ 65 µs). This module is the same recursion as
 :func:`imulib.attitude.propagate`, :func:`~imulib.attitude.update`,
 :func:`~imulib.attitude.heading_update` and :func:`~imulib.attitude.field_is_undisturbed` (the
 readable reference, which chapter 6 teaches and ``attitude_ekf(..., compiled=False)`` runs),

@@ -52,7 +52,7 @@ the heading error, and the tilt error's leak of the vertical field into the hori
 (:func:`field_is_undisturbed`) skips samples whose norm or dip angle strays from calibrated values.
 
 The step functions above are the filter as the chapter teaches it; :func:`attitude_ekf` runs the
-same recursion compiled by numba (:mod:`imulib._attitude_compiled`: some 30 times faster than
+same recursion compiled by numba (:mod:`imulib._attitude_compiled`: some 15 times faster than
 the loop over them, which ``compiled=False`` still runs and the tests compare it with).
 
 References
@@ -431,7 +431,7 @@ def attitude_ekf(
         Gravity magnitude, m/s².
     compiled : bool
         Run the recursion compiled (:mod:`imulib._attitude_compiled`, numba: 3,352 samples in
-        0.014 s instead of 0.45 s) or as the Python loop over :func:`propagate`,
+        0.014 s instead of 0.22 s) or as the Python loop over :func:`propagate`,
         :func:`update` and :func:`heading_update` (the readable reference; the two agree to
         rounding, 1e-12).
 

@@ -3,13 +3,13 @@
 ``scipy.io.loadmat`` reads any v5 file, but importing it costs 0.1-0.2 s (scipy.io.matlab
 imports scipy.sparse, whose array-API layer loads numpy.f2py and numpy.testing): a sixth of
 ``imulib track``'s whole run on a 3,000-sample record. The robot recordings' variables are
-plain real matrices, for which the format is short (MathWorks, "MAT-File Format", 2019,
-ch. 1): a 128-byte header ending in the endian indicator, then one data element per variable,
-each a tag (type, byte count; a "small" element packs both into 4 bytes and its data into the
-next 4) and its data padded to 8 bytes, or the same element zlib-compressed (miCOMPRESSED).
-A variable (miMATRIX) holds the array flags (class and complex/logical bits), the dimensions,
-the name and the real part, stored in a type that may be narrower than the class (MATLAB
-writes a double matrix of small integers as uint8) and in column-major order.
+plain real matrices, for which the format is short (MathWorks, *MAT-File Format*, the Level 5
+specification, ch. 1): a 128-byte header ending in the endian indicator, then one data element
+per variable, each a tag (type, byte count; a "small" element packs both into 4 bytes and its
+data into the next 4) and its data padded to 8 bytes, or the same element zlib-compressed
+(miCOMPRESSED). A variable (miMATRIX) holds the array flags (class and complex/logical bits),
+the dimensions, the name and the real part, stored in a type that may be narrower than the
+class (MATLAB writes a double matrix of small integers as uint8) and in column-major order.
 
 :func:`read_numeric` returns the requested variables only when each of them is such a plain
 matrix and the file parses as a little-endian v5 file; otherwise None, and the caller uses
@@ -111,6 +111,8 @@ def read_numeric(data: bytes, names) -> dict[str, np.ndarray] | None:
                 raise _Unhandled(f"{name} appears twice")
             if body is not element:
                 kind, body = next(_elements(zlib.decompress(element)))
+                if kind != _MI_MATRIX:
+                    raise _Unhandled(f"{name}: data element of type {kind}")
             out[name] = _array(body, name)
     except (_Unhandled, struct.error, zlib.error, StopIteration, ValueError, IndexError):
         return None

@@ -59,20 +59,21 @@ ZUPT_GATE_DEFAULT = 16.27
 
 #: The shortest record whose tracker runs compiled (numba), causal and with ``smooth``; a
 #: shorter one runs the Python reference loops (the step functions the chapter teaches) and
-#: never imports numba. numba's fixed cost (importing it and loading its cached code: 0.66-0.75
-#: s whatever the length, measured at load 2 on the project's 2 cores) buys a :func:`track` of
-#: 13 µs a sample causal, 29 µs smoothed, instead of the Python loops' 185 µs and 257 µs (the
-#: attitude EKF, the Wiener position filter with its ZUPTs, and with ``smooth`` the two RTS
-#: smoothers); the crossover is the length at which both engines take the same time.
+#: never imports numba. numba's fixed cost (importing it and loading its cached code: 0.57-0.58
+#: s whatever the length) buys a :func:`track` of 12 µs a sample causal, 27 µs smoothed,
+#: instead of the Python loops' 121 µs and 195 µs (the attitude EKF, the Wiener position filter
+#: with its ZUPTs, and with ``smooth`` the two RTS smoothers); the crossover is the length at
+#: which both engines take the same time.
 #: Measured by benchmarks/run.py (``track-engine-crossover-*``, :func:`track_crossover` there):
 #: in each of 5 fresh processes (both engines under the same load), the Python :func:`track`
 #: of the 3,352-sample MPU9150 path 1 record, numba's fixed cost (the first compiled
 #: :func:`track` of its first 200 samples minus a later one) and the compiled :func:`track`;
-#: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5: 4,372
-#: samples causal (3,923-4,739), 2,889 smoothed (2,672-2,935); on the idle machine 3,693
-#: causal (3,641-4,281) and 2,749 smoothed (2,601-3,249). Near the crossover the two engines
-#: take the same time by definition, so the constants are not critical.
-COMPILED_MIN_SAMPLES = {"causal": 4_400, "smooth": 2_900}
+#: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5, at load 1-1.3
+#: on the project's 2 cores (another developer's jobs): 5,237 samples causal (4,951-5,522),
+#: 3,439 smoothed (3,390-3,478). (Before the reference steps were made leaner, issue 23's
+#: speed item: 4,372 and 2,889 at load 2.) Near the crossover the two engines take the same
+#: time by definition, so the constants are not critical.
+COMPILED_MIN_SAMPLES = {"causal": 5_200, "smooth": 3_400}
 
 
 def compiled_for(n: int, smooth: bool = False) -> bool:

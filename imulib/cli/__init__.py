@@ -25,9 +25,16 @@ every analysis decision is the library's.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-import numpy as np
+# Before NumPy loads OpenBLAS: a command's matrices are small (filters of at most 18 states),
+# which OpenBLAS never splits among threads, and starting its thread pool costs 0.06 s of every
+# command's start on the project's 2 cores (imulib's own parallel loops are numba's, see
+# imulib.threads). A user's own setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from ..files import Interrupted, exit_on_signals
 from ..logs import LogFormatError

@@ -38,8 +38,8 @@ __all__ = ["propagate", "predict", "update_covariance", "innovation", "correct",
 
 def _product(P):
     """The matrix product for the shape of P: ``np.dot`` for one matrix (the same BLAS call as
-    ``@``, whose dispatch costs half as much again on the filters' 9 × 9 matrices: a third of
-    the EKF's update), ``np.matmul`` for a stack of them."""
+    ``@`` at two thirds of its dispatch cost, which on the EKF's 9 × 9 matrices is most of the
+    time), ``np.matmul`` for a stack of them."""
     return np.dot if P.ndim == 2 else np.matmul
 
 

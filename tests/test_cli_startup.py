@@ -1,0 +1,28 @@
+"""What the ``imulib`` command loads at start (its time is in benchmarks/run.py, case
+``track-command``; here only what it does)."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+# OpenBLAS's own count of its threads, from the library NumPy loaded (numpy.libs/…openblas…)
+_CHILD = """
+import ctypes, imulib.cli, numpy
+path = next(line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower())
+print(getattr(ctypes.CDLL(path), "scipy_openblas_get_num_threads64_")())
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="reads Linux's /proc")
+@pytest.mark.parametrize("given, expected", [(None, "1"), ("2", "2")])
+def test_the_command_starts_openblas_with_one_thread_unless_the_user_says(given, expected):
+    # set before NumPy loads OpenBLAS, so that its thread pool is never started (0.06 s of
+    # each start); a user's own setting is kept
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    out = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True,
+                         check=True, env=env)  # fmt: skip
+    assert out.stdout.strip() == expected
