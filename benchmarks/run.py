@@ -161,18 +161,15 @@ WHY_MISSED = {
         "stream, noise sums 2.6 ns per cluster (m = 1 costs as much as 4 τ of squares)."
     ),
     "track-command": (
-        "Profile of the default run (stage times in a fresh process, 2 cores at load 2): "
-        "NumPy 0.15 s, pandas and imulib.cli's modules 0.30 s (read_log's DataFrame), reading "
-        "the .mat 0.15 s (of it scipy.io's import 0.10 s: SciPy's array-API layer imports "
-        "numpy.f2py and numpy.testing), imulib.tracking's modules 0.05 s (scipy.linalg no "
-        "longer: imulib.kalman imports it where its Riccati and Schur code runs), the filters "
-        "0.57 s, the CSV 0.065 s (the NumPy writer, 0.11 s by pandas); interpreter start and "
-        "exit the rest. On this 3,352-sample record the Python reference loops run (EKF 0.40 s, "
-        "Wiener with ZUPTs 0.19 s): numba's fixed cost, importing it and loading the cached code "
-        "(0.66-0.75 s), is more (track-engine-crossover-causal: 4,372 samples). The imports and "
-        "the reading alone take about 0.7 s, which leaves 0.3 s for the filters, half of what "
-        "either engine needs here: only fewer imports (pandas or SciPy out of the track path) "
-        "or Python loops twice as fast could meet it."
+        "Profile of the default run (stage times in a fresh process, 2 cores at load 1.2-1.5, "
+        "bytecode cached): NumPy 0.07-0.08 s (OpenBLAS started with one thread: its pool cost "
+        "0.06 s more), pandas 0.24 s (read_log's DataFrame), imulib.cli's and imulib.tracking's "
+        "modules 0.04 s (0.07 s when Python may not cache bytecode), reading the .mat 0.013 s "
+        "(imulib.matfile: scipy.io's import, 0.1-0.2 s, is gone), the filters 0.40 s (the "
+        "Python reference loops, EKF 0.22 s and Wiener with ZUPTs 0.17 s: numba's fixed cost, "
+        "0.57 s, is more, track-engine-crossover-causal), the CSV 0.06 s; interpreter start and "
+        "exit the rest (0.07 s). Against the same commit before issue 23's speed work, "
+        "interleaved runs at load 1.3-1.6: 1.02 s against 1.35 s (best of 8)."
     ),
 }
 
