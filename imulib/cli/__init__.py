@@ -25,6 +25,7 @@ every analysis decision is the library's.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 
@@ -75,6 +76,10 @@ def main(argv=None) -> int:
     2 for a usage error, 1 for bad input or a file that cannot be written, 130 / 143 after
     SIGINT / SIGTERM (no traceback; no temporary or partial output is left).
     """
+    if argv is None:  # this process is the command (the console script, python -m imulib)
+        # what the imports made (NumPy's, pandas' objects …) lives until the process ends:
+        # out of the collector's reach, the exit's collection does not walk it (0.05 s)
+        gc.freeze()
     with exit_on_signals():
         try:
             return _run(argv)
