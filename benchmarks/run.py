@@ -168,8 +168,9 @@ WHY_MISSED = {
         "(imulib.matfile: scipy.io's import, 0.1-0.2 s, is gone), the filters 0.40 s (the "
         "Python reference loops, EKF 0.22 s and Wiener with ZUPTs 0.17 s: numba's fixed cost, "
         "0.57 s, is more, track-engine-crossover-causal), the CSV 0.06 s; interpreter start and "
-        "exit the rest (0.07 s). Against the same commit before issue 23's speed work, "
-        "interleaved runs at load 1.3-1.6: 1.02 s against 1.35 s (best of 8)."
+        "exit the rest (0.03 s; the exit's garbage collection took 0.05 s more before main() "
+        "froze the imports' objects). Against the same commit before issue 23's speed work, "
+        "interleaved runs at load 0.6-0.8: 0.89 s against 1.21 s (best of 6)."
     ),
 }
 
