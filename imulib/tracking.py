@@ -59,21 +59,21 @@ ZUPT_GATE_DEFAULT = 16.27
 
 #: The shortest record whose tracker runs compiled (numba), causal and with ``smooth``; a
 #: shorter one runs the Python reference loops (the step functions the chapter teaches) and
-#: never imports numba. numba's fixed cost (importing it and loading its cached code: 0.57-0.58
+#: never imports numba. numba's fixed cost (importing it and loading its cached code: 0.56-0.65
 #: s whatever the length) buys a :func:`track` of 12 µs a sample causal, 27 µs smoothed,
-#: instead of the Python loops' 121 µs and 195 µs (the attitude EKF, the Wiener position filter
+#: instead of the Python loops' 121 µs and 198 µs (the attitude EKF, the Wiener position filter
 #: with its ZUPTs, and with ``smooth`` the two RTS smoothers); the crossover is the length at
 #: which both engines take the same time.
 #: Measured by benchmarks/run.py (``track-engine-crossover-*``, :func:`track_crossover` there):
 #: in each of 5 fresh processes (both engines under the same load), the Python :func:`track`
 #: of the 3,352-sample MPU9150 path 1 record, numba's fixed cost (the first compiled
 #: :func:`track` of its first 200 samples minus a later one) and the compiled :func:`track`;
-#: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5, at load 1-1.3
-#: on the project's 2 cores (another developer's jobs): 5,237 samples causal (4,951-5,522),
-#: 3,439 smoothed (3,390-3,478). (Before the reference steps were made leaner, issue 23's
-#: speed item: 4,372 and 2,889 at load 2.) Near the crossover the two engines take the same
-#: time by definition, so the constants are not critical.
-COMPILED_MIN_SAMPLES = {"causal": 5_200, "smooth": 3_400}
+#: crossover = fixed cost / (Python − compiled time per sample). Medians of the 5 at load
+#: 0.6-0.8 on the project's 2 cores: 5,154 samples causal (4,905-5,348), 3,795 smoothed
+#: (3,711-3,942); at load 1-1.3, 5,237 (4,951-5,522) and 3,439 (3,390-3,478). (Before issue
+#: 23's leaner reference steps: 4,372 and 2,889 at load 2.) Near the crossover the two engines
+#: take the same time by definition, so the constants are not critical.
+COMPILED_MIN_SAMPLES = {"causal": 5_200, "smooth": 3_800}
 
 
 def compiled_for(n: int, smooth: bool = False) -> bool:
