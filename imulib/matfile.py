@@ -9,7 +9,8 @@ per variable, each a tag (type, byte count; a "small" element packs both into 4 
 data into the next 4) and its data padded to 8 bytes, or the same element zlib-compressed
 (miCOMPRESSED). A variable (miMATRIX) holds the array flags (class and complex/logical bits),
 the dimensions, the name and the real part, stored in a type that may be narrower than the
-class (MATLAB writes a double matrix of small integers as uint8) and in column-major order.
+class (MATLAB writes a double matrix of small integers as uint8; loadmat returns the stored
+type, as it does by default, mat_dtype=False) and in column-major order.
 
 :func:`read_numeric` returns the requested variables only when each of them is such a plain
 matrix and the file parses as a little-endian v5 file; otherwise None, and the caller uses
@@ -28,11 +29,11 @@ import numpy as np
 __all__ = ["read_numeric"]
 
 _MI_MATRIX, _MI_COMPRESSED = 14, 15
-#: Data types of the stored numbers (the "mi" types) and the classes of numeric arrays ("mx").
+#: Data types of the stored numbers (the "mi" types); the classes of numeric arrays ("mx":
+#: double, single, int8 … uint64).
 _STORED = {1: "i1", 2: "u1", 3: "<i2", 4: "<u2", 5: "<i4", 6: "<u4", 7: "<f4", 9: "<f8",
            12: "<i8", 13: "<u8"}  # fmt: skip
-_CLASSES = {6: np.float64, 7: np.float32, 8: np.int8, 9: np.uint8, 10: np.int16,
-            11: np.uint16, 12: np.int32, 13: np.uint32, 14: np.int64, 15: np.uint64}  # fmt: skip
+_NUMERIC_CLASSES = range(6, 16)
 _COMPLEX, _LOGICAL = 0x0800, 0x0200
 #: How much of a compressed variable is inflated to read its name (a 2-D matrix's flags,
 #: dimensions and a name of up to 63 characters take 112 bytes).
@@ -70,9 +71,9 @@ def _header(body):
 
 
 def _array(body, name):
-    """The real numeric matrix of a miMATRIX element's body, in its class's dtype."""
+    """The real numeric matrix of a miMATRIX element's body, in its stored type."""
     _, cls, flags, dims = _header(body)
-    if cls not in _CLASSES or flags & (_COMPLEX | _LOGICAL) or dims[0] != 5:  # 5: miINT32
+    if cls not in _NUMERIC_CLASSES or flags & (_COMPLEX | _LOGICAL) or dims[0] != 5:  # 5: miINT32
         raise _Unhandled(f"{name} is of class {cls}, flags {flags:#x}")
     kind, data = list(_elements(body))[3]  # after the flags, dimensions and name
     shape = tuple(np.frombuffer(dims[1], "<i4").tolist())
@@ -81,7 +82,7 @@ def _array(body, name):
     values = np.frombuffer(data, _STORED[kind])
     if values.size != np.prod(shape, dtype=np.int64):
         raise _Unhandled(f"{name}: {len(data)} bytes for shape {shape}")
-    return values.astype(_CLASSES[cls]).reshape(shape, order="F")
+    return values.reshape(shape, order="F").copy(order="K")  # a writable copy of the bytes
 
 
 def read_numeric(data: bytes, names) -> dict[str, np.ndarray] | None:

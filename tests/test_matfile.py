@@ -3,6 +3,7 @@ scipy.io.loadmat, the reader it stands in for: the same arrays (dtype, shape, ev
 every robot recording and on files scipy.io.savemat writes, and None (loadmat's turn) for
 anything else."""
 
+import struct
 import subprocess
 import sys
 import zlib
@@ -107,3 +108,23 @@ def test_reading_a_robot_recording_imports_no_scipy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _element(kind, data):
+    """A v5 data element: its tag and data padded to 8 bytes (MAT-file format, ch. 1)."""
+    return struct.pack("<II", kind, len(data)) + data + bytes(-len(data) % 8)
+
+
+def test_a_double_matrix_stored_as_uint8_as_matlab_writes_small_integers(tmp_path):
+    # MATLAB stores a double matrix of small integers in a narrower type (here miUINT8, 2) and
+    # packs a name of up to 4 bytes into a small element; scipy.io.savemat does neither
+    flags = _element(6, struct.pack("<II", 6, 0))  # miUINT32: class 6 (double), no flags
+    dims = _element(5, struct.pack("<ii", 2, 3))  # miINT32: 2 × 3
+    name = struct.pack("<HH", 1, 3) + b"acc\x00"  # small miINT8 element: 3 bytes
+    real = _element(2, bytes([1, 2, 3, 4, 5, 250]))
+    header = b"MATLAB 5.0 MAT-file, hand-made".ljust(116) + bytes(8) + b"\x00\x01IM"
+    path = tmp_path / "m.mat"
+    path.write_bytes(header + _element(14, flags + dims + name + real))
+    fast = read_numeric(path.read_bytes(), ["acc"])
+    _assert_same(fast, _loadmat(path, ["acc"]))
+    np.testing.assert_array_equal(fast["acc"], [[1.0, 3.0, 5.0], [2.0, 4.0, 250.0]])
