@@ -29,10 +29,10 @@ import gc
 import os
 import sys
 
-# Before NumPy loads OpenBLAS: a command's matrices are small (filters of at most 18 states),
-# which OpenBLAS never splits among threads, and starting its thread pool costs 0.06 s of every
-# command's start on the project's 2 cores (imulib's own parallel loops are numba's, see
-# imulib.threads). A user's own setting wins.
+# Before NumPy loads OpenBLAS: the commands' linear algebra is on small matrices (filters of
+# at most 18 states, calibrations of a dozen parameters), which OpenBLAS does not split among
+# threads, and starting its thread pool costs 0.06 s of every command's start on the project's
+# 2 cores (imulib's own parallel loops are numba's, see imulib.threads). A user's setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
