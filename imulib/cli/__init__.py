@@ -25,9 +25,17 @@ every analysis decision is the library's.
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import sys
 
-import numpy as np
+# Before NumPy loads OpenBLAS: the commands' linear algebra is on small matrices (filters of
+# at most 18 states, calibrations of a dozen parameters), which OpenBLAS does not split among
+# threads, and starting its thread pool costs 0.06 s of every command's start on the project's
+# 2 cores (imulib's own parallel loops are numba's, see imulib.threads). A user's setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 from ..files import Interrupted, exit_on_signals
 from ..logs import LogFormatError
@@ -68,6 +76,10 @@ def main(argv=None) -> int:
     2 for a usage error, 1 for bad input or a file that cannot be written, 130 / 143 after
     SIGINT / SIGTERM (no traceback; no temporary or partial output is left).
     """
+    if argv is None:  # this process is the command (the console script, python -m imulib)
+        # what the imports made (NumPy's, pandas' objects …) lives until the process ends:
+        # out of the collector's reach, the exit's collection does not walk it (0.05 s)
+        gc.freeze()
     with exit_on_signals():
         try:
             return _run(argv)
