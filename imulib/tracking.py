@@ -35,7 +35,8 @@ TRACK_COLUMNS = (
     "x_m", "y_m", "z_m", "std_x_m", "std_y_m", "std_z_m",
 )  # fmt: skip
 #: Columns :func:`track` adds after the contract's: velocity and its σ, heading (about
-#: navigation z from the initial heading) and its σ, and the per-sample flags (0/1).
+#: navigation z from the initial heading) and its σ, the per-sample flags (0/1), and the time
+#: the filters took the sample at (``clock``).
 TRACK_EXTRA_COLUMNS = (
     "vx_mps", "vy_mps", "vz_mps", "std_vx_mps", "std_vy_mps", "std_vz_mps",
     "heading_deg", "heading_std_deg", "still", "zupt", "zupt_rejected", "accel_gated",
@@ -121,9 +122,9 @@ def track(
         "auto" (the default): the sample clock where the stamps are a wireless link's
         (:func:`imulib.bursts.burst_structure`), unless it refuses them (lost samples: then the
         stamps, and ``info["sample_clock"]["note"]`` says why). On the 14 robot recordings,
-        every one bursty, it halves the held-out position NEES's excess and brings the tilt NEES
-        inside its bounds (``benchmarks/score_issue23.py --clock sample``). Column
-        ``t_sample_s`` has the times; ``t_s`` stays the file's stamps.
+        every one bursty, it takes the held-out position NEES from 26.5 to 2.5 and the tilt
+        NEES from 2.92 into its bounds, 1.02 (``benchmarks/score_issue23.py --clock sample``).
+        Column ``t_sample_s`` has the times; ``t_s`` stays the file's stamps.
     attitude_options, leak_options, position_options : dict, optional
         Passed to :func:`imulib.attitude.attitude_ekf`, :func:`leaked_gravity_std`,
         :func:`wiener_position`.
