@@ -39,9 +39,10 @@ import numpy as np
 __all__ = ["SampleClock", "lower_line", "sample_clock", "MAD_FACTOR"]
 
 #: How many robust standard deviations (1.4826 MAD) above the median delay a sample may arrive
-#: before it counts as queued: the robot recordings' backlogs lie 0.2-4 s above the line, their
-#: steady delays 0-80 ms; 3, 6 and 12 move the same backlogs (chapter 6's tilt RMS changes by
-#: < 0.02° between them).
+#: before it counts as queued: the robot recordings' backlogs lie up to 4 s above the line,
+#: their steady delays 0-80 ms. 3, 6 and 12 move nearly the same samples: the EKF's tilt RMS
+#: averaged over the 14 recordings (at the held-out settings of the stamps) is 2.390°, 2.392°
+#: and 2.403°, against 2.681° on the stamps.
 MAD_FACTOR = 6.0
 
 

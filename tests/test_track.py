@@ -261,7 +261,7 @@ def test_both_engines_write_the_same_track_csv(tmp_path, smooth):
     assert list(python.columns) == list(compiled.columns)
     for c in python.columns:
         a, b = python[c].to_numpy(), compiled[c].to_numpy()
-        if c in TRACK_EXTRA_COLUMNS[8:]:  # the 0/1 flags
+        if c in TRACK_EXTRA_COLUMNS[8:]:  # the 0/1 flags and the sample times: exactly
             assert np.array_equal(a, b), c
         else:
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max(), err_msg=c)
