@@ -166,6 +166,8 @@ def test_track_clock_option_on_the_command_line(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
+    moved = summary["sample_clock"]["samples_moved"]
+    assert f"sample clock: {moved} samples of a link's backlog moved back" in r.stderr
     assert summary["clock"] == "the sample clock (t_sample_s) (shift 0)"
     assert summary["sample_clock"]["samples_moved"] > 0
     out = pd.read_csv(csv)
