@@ -12,11 +12,11 @@ import pandas as pd
 
 from . import quaternion, scoring
 from .attitude import AttitudeResult, attitude_ekf, tilt_error
-from .bursts import burst_structure
 from .columns import ACCEL, GYRO, MAG, TRUTH_POSITION, TRUTH_QUATERNION
 from .magnetometer import MagCalibration, fit_ellipsoid, reference_field
 from .navigation import leaked_gravity_std, nav_acceleration, smooth_position, wiener_position
 from .sample_clock import sample_clock
+from .sampling import describe_sampling
 from .scoring import chi2_mean_bounds
 from .smoothing import smooth_attitude
 from .truth import on_sample_clock, truth_in_nav_frame, truth_latency, truth_ok
@@ -44,8 +44,8 @@ TRACK_EXTRA_COLUMNS = (
 )  # fmt: skip
 #: ``track(clock=…)``: the file's stamps as the sample times; the sample clock behind arrival
 #: stamps (:func:`imulib.sample_clock.sample_clock`: a backlog's samples moved back); or
-#: "auto": the sample clock where the stamps are arrival stamps
-#: (:func:`imulib.bursts.burst_structure`), else the stamps.
+#: "auto": the sample clock where the stamps are arrival stamps (the sampling verdict
+#: ``"bursty"``, :func:`imulib.sampling.describe_sampling`), else the stamps.
 CLOCKS = ("auto", "stamps", "sample")
 
 
@@ -119,9 +119,9 @@ def track(
         The times the filters step by: the file's stamps ``t_s``, or the sample clock behind
         arrival stamps (:func:`imulib.sample_clock.sample_clock`: the samples of a link's
         backlog, stamped up to seconds late, moved back onto the sensor's constant rate).
-        "auto" (the default): the sample clock where the stamps are a wireless link's
-        (:func:`imulib.bursts.burst_structure`), unless it refuses them (lost samples: then the
-        stamps, and ``info["sample_clock"]["note"]`` says why). On the 14 robot recordings,
+        "auto" (the default): the sample clock where the stamps are a wireless link's (the
+        record's sampling verdict is ``"bursty"``), unless it refuses them (lost samples: then
+        the stamps, and ``info["sample_clock"]["note"]`` says why). On the 14 robot recordings,
         every one bursty, it takes the held-out position NEES from 26.5 to 2.5 and the tilt
         NEES from 2.92 into its bounds, 1.02 (``benchmarks/score_issue23.py --clock sample``).
         Column ``t_sample_s`` has the times; ``t_s`` stays the file's stamps.
@@ -157,7 +157,7 @@ def track(
     stamps = df["t_s"].to_numpy(float)
     f, w = df[list(ACCEL)].to_numpy(float), df[list(GYRO)].to_numpy(float)
     info = {"axes": "sensor" if calibration is None else "calibration (tool)"}
-    t, info["sample_clock"] = _sample_times(stamps, clock)
+    t, info["sample_clock"] = _sample_times(stamps, clock, df.attrs.get("sampling"))
     options = ATTITUDE_DEFAULTS | (attitude_options or {})
     m = None
     if mag:
@@ -207,11 +207,14 @@ def track(
     return out, att, pos, info
 
 
-def _sample_times(stamps, clock):
-    """The times :func:`track` steps by, and what was decided (its ``clock`` argument)."""
+def _sample_times(stamps, clock, sampling=None):
+    """The times :func:`track` steps by, and what was decided (its ``clock`` argument).
+
+    ``sampling`` is the record's :class:`~imulib.sampling.Sampling` (``df.attrs["sampling"]``
+    of :func:`imulib.read_log`); without one, "auto" describes the stamps itself."""
     stamped = {"used": "stamps", "clock": "the file's stamps"}
     if clock == "auto":
-        if burst_structure(np.diff(stamps)) is None:
+        if (sampling or describe_sampling(stamps)).verdict != "bursty":
             return stamps, stamped | {"clock": "the file's stamps (not a link's arrival stamps)"}
         try:
             sc = sample_clock(stamps)
